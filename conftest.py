@@ -1,0 +1,58 @@
+"""Test-wide set-up: an isolated DDS domain per test session and the shared-data locator."""
+import os
+import pathlib
+
+import pytest
+
+# Each pytest process gets its own ROS domain so concurrent test runs on one machine never
+# see each other's topics; discovery stays on localhost.
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+PROJECT_ROOT = pathlib.Path(__file__).resolve().parent
+SHARED = pathlib.Path(os.environ.get("GAIT_SHARED_DIR", PROJECT_ROOT.parent / "shared"))
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> pathlib.Path:
+    """``../shared`` (CI has it; a user's clone may not: then the test is skipped)."""
+    if not SHARED.is_dir():
+        pytest.skip(f"shared data directory {SHARED} is absent (set GAIT_SHARED_DIR); "
+                    "this test reads real recordings / HOAP-2 data from it")
+    return SHARED
+
+
+@pytest.fixture(scope="session")
+def project_root() -> pathlib.Path:
+    return PROJECT_ROOT
+
+
+@pytest.fixture
+def ros_context():
+    """An rclpy context of its own for one test, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def spin_until(executor, predicate, timeout_s: float = 10.0) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout_s`` passes (wall time)."""
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return predicate()
+
+
+@pytest.fixture
+def spin():
+    return spin_until

@@ -1,0 +1,1 @@
+"""MuJoCo HOAP-2 model, central pattern generator gait, trial execution and the simulator node."""

@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = 'gait_sim_node'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    include_package_data=True,
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Gait optimizer maintainers',
+    maintainer_email='maintainers@gait-optimizer.org',
+    description='MuJoCo HOAP-2 model, central pattern generator gait, trial execution and the simulator node.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim = gait_sim_node.sim_node:main',
+            'render = gait_sim_node.render:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Fall detection and foot-pressure regularity verdicts for every simulated run."""
