@@ -1,0 +1,98 @@
+"""``ros2 run gait_optimizer_node replay BAG``: republish a recorded bag onto the graph.
+
+Messages go out with their original timing (scaled by ``--rate``: 2 = twice as fast,
+0 = as fast as possible), serialized bytes as recorded, so a user can subscribe to old
+``/stability_verdict``s, pressures or progress. Latched topics (``/robot_gait``,
+``/human_reference``) are republished transient-local, everything else reliable with a
+deep queue (compatible with sensor-data subscribers too).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from typing import Callable
+
+
+def message_class(msgtype: str):
+    """``'sensor_msgs/msg/JointState'`` -> the rclpy message class."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
+               should_stop: Callable[[], bool] = lambda: False, wait_for_subscribers_s: float = 0.0) -> int:
+    """Publish every message of the bag at ``path`` through ``node``; returns the count published.
+
+    ``rate`` scales time (1 = original timing, 0 = no waiting). Publishing needs no spinning,
+    so this may run in any thread.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from gait_optimizer_node.recording import LATCHED_TOPIC_SUFFIXES, iter_messages
+
+    if rate < 0:
+        raise ValueError(f"rate must be >= 0, got {rate}")
+    publishers = {}
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    messages = list(iter_messages(path, topics))
+    for topic, msgtype, _, _ in messages:
+        if topic not in publishers:
+            qos = latched if topic.endswith(LATCHED_TOPIC_SUFFIXES) else stream
+            publishers[topic] = node.create_publisher(message_class(msgtype), topic, qos)
+    deadline = time.monotonic() + wait_for_subscribers_s
+    while wait_for_subscribers_s and time.monotonic() < deadline and not should_stop():
+        if all(p.get_subscription_count() > 0 for p in publishers.values()):
+            break
+        time.sleep(0.05)
+    t0_wall, t0_bag, sent = time.monotonic(), None, 0
+    for topic, _, stamp, data in messages:
+        if should_stop():
+            break
+        if t0_bag is None:
+            t0_bag = stamp
+        if rate > 0:
+            delay = (stamp - t0_bag) / 1e9 / rate - (time.monotonic() - t0_wall)
+            if delay > 0:
+                time.sleep(delay)
+        publishers[topic].publish(data)
+        sent += 1
+    return sent
+
+
+def main(argv=None) -> int:
+    import rclpy
+    from rclpy.utilities import remove_ros_args
+    parser = argparse.ArgumentParser(prog="ros2 run gait_optimizer_node replay",
+                                     description="Republish a recorded bag onto the ROS graph.")
+    parser.add_argument("bag", help="bag folder, e.g. bags/<run-name>")
+    parser.add_argument("--rate", type=float, default=1.0, help="time scale: 1 original, 2 twice as fast, 0 as fast as possible")
+    parser.add_argument("--topics", nargs="*", default=None, help="only these topics (default: all)")
+    parser.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers before starting")
+    args = parser.parse_args(remove_ros_args(sys.argv if argv is None else ["replay", *argv])[1:])
+    from gait_optimizer_node.recording import summarize
+    try:
+        summary = summarize(args.bag)
+    except Exception as exc:
+        print(f"replay: cannot read bag '{args.bag}': {exc}", file=sys.stderr)
+        return 1
+    rclpy.init()
+    node = rclpy.create_node("bag_replay")
+    try:
+        print(f"replaying {summary.message_count} messages of {args.bag} ({summary.duration_s:.1f} s) at rate {args.rate}")
+        sent = replay_bag(node, args.bag, args.rate, args.topics, wait_for_subscribers_s=args.wait)
+        print(f"published {sent} messages")
+    except KeyboardInterrupt:
+        print("replay interrupted")
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
