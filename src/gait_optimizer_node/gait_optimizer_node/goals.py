@@ -1,0 +1,78 @@
+"""Validation and defaults of OptimizeGait goals (shared by the server and the client).
+
+A field left at 0 / "" takes the method's default: the paper's parameters (Wehner &
+Bennewitz 2011) for the four methods of the paper, ours for CMA-ES.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient", "cma_es")
+
+#: method -> (delta_alpha, candidates D, step_size eta); None = not used by the method.
+PAPER_DEFAULTS = {
+    "single_component": (0.05, None, None),
+    "correlation": (0.1, None, None),
+    "hill_climbing": (0.1, 10, None),
+    "policy_gradient": (0.1, 25, 0.2),
+    "cma_es": (0.1, 8, None),  # our choice: sigma0 = delta_alpha, population D = 8
+}
+DEFAULT_MAX_ITERATIONS = 40
+DEFAULT_REPETITIONS = 5
+MAX_REPETITIONS = 100
+
+
+class GoalError(ValueError):
+    """An OptimizeGait goal that cannot be run; the message names the field."""
+
+
+@dataclass(frozen=True)
+class ResolvedGoal:
+    method: str
+    delta_alpha: float
+    candidates: int
+    step_size: float
+    max_iterations: int
+    seed: int
+    convergence_threshold: float
+    repetitions: int
+    run_name: str
+
+
+def resolve_goal(goal) -> ResolvedGoal:
+    """Check an OptimizeGait goal (or anything with its fields) and fill in defaults."""
+    method = str(goal.method).strip()
+    if method not in METHODS:
+        raise GoalError(f"unknown method '{goal.method}': expected one of {', '.join(METHODS)}")
+    d_alpha, d_cand, d_eta = PAPER_DEFAULTS[method]
+    delta_alpha = float(goal.delta_alpha) or d_alpha
+    if not (0.0 < delta_alpha <= 1.0) or delta_alpha != delta_alpha:
+        raise GoalError(f"delta_alpha must be in (0, 1], got {goal.delta_alpha}")
+    candidates = int(goal.candidates)
+    if candidates < 0:
+        raise GoalError(f"candidates (D) must be >= 1, got {candidates}")
+    candidates = candidates or (d_cand or 1)
+    if d_cand is not None and candidates < 1:
+        raise GoalError(f"candidates (D) must be >= 1, got {candidates}")
+    if method == "cma_es" and candidates < 2:
+        raise GoalError(f"candidates (CMA-ES population) must be >= 2, got {candidates}")
+    step_size = float(goal.step_size)
+    if step_size < 0 or step_size != step_size:
+        raise GoalError(f"step_size (eta) must be > 0, got {goal.step_size}")
+    step_size = step_size or (d_eta or 0.0)
+    if method == "policy_gradient" and not (0 < step_size <= 1):
+        raise GoalError(f"step_size (eta) must be in (0, 1], got {step_size}")
+    max_iterations = int(goal.max_iterations) or DEFAULT_MAX_ITERATIONS
+    if max_iterations < 1:
+        raise GoalError(f"max_iterations must be >= 1, got {goal.max_iterations}")
+    threshold = float(goal.convergence_threshold)
+    if threshold < 0 or threshold != threshold:
+        raise GoalError(f"convergence_threshold must be >= 0, got {goal.convergence_threshold}")
+    repetitions = int(getattr(goal, "repetitions", 0)) or DEFAULT_REPETITIONS
+    if not 1 <= repetitions <= MAX_REPETITIONS:
+        raise GoalError(f"repetitions must be in [1, {MAX_REPETITIONS}], got {repetitions}")
+    run_name = str(getattr(goal, "run_name", "")).strip()
+    if run_name and (run_name.startswith(".") or "/" in run_name or "\\" in run_name):
+        raise GoalError(f"run_name must be a plain folder name, got '{run_name}'")
+    return ResolvedGoal(method, delta_alpha, candidates, step_size, max_iterations, int(goal.seed),
+                        threshold, repetitions, run_name)

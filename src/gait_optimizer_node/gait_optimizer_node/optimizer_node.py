@@ -1,0 +1,293 @@
+"""The ``/optimize_gait`` action server (``ros2 run gait_optimizer_node optimizer``).
+
+One goal at a time. For a goal it takes the robot's initial gait (``/robot_gait``) and the
+human reference (``/human_reference``), both transient-local, runs the requested optimiser
+(:mod:`gait_optimizer_node.optimizers`) and judges every candidate on the simulator pool:
+the candidate gait (Eq. 3) goes to an ``<ns>/execute_gait`` server, the verdict comes from
+``/stability_verdict`` (the trial verdict, ``repetition == -1``, of that trial id). Independent
+candidates run in parallel, one per sim worker. Feedback every iteration; a cancel returns
+the best stable gait so far. Every goal is recorded to ``<bag_dir>/<run-name>/``.
+
+Threading: the execute callback blocks while the optimiser runs, so the node needs a
+MultiThreadedExecutor (``graph`` uses one); clients and subscriptions live in a reentrant
+callback group and are served by the other executor threads meanwhile.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import pathlib
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from gait_interfaces.action import ExecuteGait, OptimizeGait
+from gait_interfaces.msg import FootPressure, OptimizationProgress, StabilityVerdict
+from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+from gait_optimizer_node.goals import GoalError, resolve_goal
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+class Cancelled(Exception):
+    """The goal was cancelled while candidates were being evaluated."""
+
+
+@dataclass
+class Evaluation:
+    """Outcome of one candidate: trial verdict + the sim's per-run measurements."""
+    trial_id: str
+    stable: bool
+    reason: str
+    falls: int
+    min_regularity: float
+    lateral_swing: list = field(default_factory=list)     # metres, per run
+    forward_distance: list = field(default_factory=list)  # metres, per run
+
+
+def default_bag_dir() -> pathlib.Path:
+    root = os.environ.get("GAIT_PROJECT_ROOT")
+    return pathlib.Path(root) / "bags" if root else pathlib.Path.cwd() / "bags"
+
+
+class OptimizerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("gait_optimizer", **kwargs)
+        self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
+            description="namespaces of the gait_sim_node workers ('' = root); one execute_gait server each"))
+        self.declare_parameter("bag_dir", "", ParameterDescriptor(
+            description="where runs are recorded (default: $GAIT_PROJECT_ROOT/bags or ./bags)"))
+        self.declare_parameter("verdict_timeout_s", 60.0, ParameterDescriptor(
+            description="wall seconds to wait for a trial's /stability_verdict after its ExecuteGait result"))
+        self.declare_parameter("record_joint_states", True, ParameterDescriptor(
+            description="record <ns>/joint_states of every worker (large) besides the pressures and verdicts"))
+        namespaces = list(self.get_parameter("sim_namespaces").value) or [""]
+        self._namespaces = [ns.rstrip("/") for ns in namespaces]
+        if len(set(self._namespaces)) != len(self._namespaces):
+            raise ValueError(f"sim_namespaces has duplicates: {namespaces}")
+        bag_dir = self.get_parameter("bag_dir").value
+        self._bag_dir = pathlib.Path(bag_dir) if bag_dir else default_bag_dir()
+        self._verdict_timeout_s = float(self.get_parameter("verdict_timeout_s").value)
+        if self._verdict_timeout_s <= 0:
+            raise ValueError("verdict_timeout_s must be > 0")
+
+        self._cb = ReentrantCallbackGroup()
+        self._lock = threading.Lock()
+        self._robot_gait: JointTrajectory | None = None
+        self._human_reference: JointTrajectory | None = None
+        self._verdicts: dict[str, StabilityVerdict] = {}
+        self._recorder = None
+        self._busy = False
+
+        self.create_subscription(JointTrajectory, "/robot_gait", self._on_robot_gait, LATCHED_QOS,
+                                 callback_group=self._cb)
+        self.create_subscription(JointTrajectory, "/human_reference", self._on_human_reference, LATCHED_QOS,
+                                 callback_group=self._cb)
+        self.create_subscription(StabilityVerdict, "/stability_verdict", self._on_verdict, VERDICT_QOS,
+                                 callback_group=self._cb)
+        self._record_subscriptions()
+        self._progress_pub = self.create_publisher(OptimizationProgress, "/optimization_progress", VERDICT_QOS)
+        self._workers = [ActionClient(self, ExecuteGait, f"{ns}/execute_gait", callback_group=self._cb)
+                         for ns in self._namespaces]
+        self._server = ActionServer(
+            self, OptimizeGait, "/optimize_gait", execute_callback=self._execute,
+            goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=MutuallyExclusiveCallbackGroup())
+        self.get_logger().info(f"optimize_gait ready; sim workers: {[ns or '/' for ns in self._namespaces]}; "
+                               f"bags in {self._bag_dir}")
+
+    # ---- topics -------------------------------------------------------------------------
+    def _on_robot_gait(self, msg):
+        with self._lock:
+            self._robot_gait = msg
+        self._record("/robot_gait", "trajectory_msgs/msg/JointTrajectory", serialize_message(msg))
+
+    def _on_human_reference(self, msg):
+        with self._lock:
+            self._human_reference = msg
+        self._record("/human_reference", "trajectory_msgs/msg/JointTrajectory", serialize_message(msg))
+
+    def _on_verdict(self, msg: StabilityVerdict):
+        self._record("/stability_verdict", "gait_interfaces/msg/StabilityVerdict", serialize_message(msg))
+        if msg.repetition == -1:
+            with self._lock:
+                self._verdicts[msg.trial_id] = msg
+
+    def _record_subscriptions(self):
+        topics = [("foot_pressure", FootPressure, "gait_interfaces/msg/FootPressure")]
+        if self.get_parameter("record_joint_states").value:
+            topics.append(("joint_states", JointState, "sensor_msgs/msg/JointState"))
+        qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+        for ns in self._namespaces:
+            for name, cls, type_name in topics:
+                topic = f"{ns}/{name}"
+                self.create_subscription(cls, topic, lambda data, t=topic, ty=type_name: self._record(t, ty, data),
+                                         qos, callback_group=self._cb, raw=True)
+
+    def _record(self, topic: str, msgtype: str, data: bytes):
+        recorder = self._recorder
+        if recorder is not None:
+            recorder.write(topic, msgtype, data, self.get_clock().now().nanoseconds)
+
+    # ---- goals --------------------------------------------------------------------------
+    def _on_goal(self, goal: OptimizeGait.Goal):
+        try:
+            resolve_goal(goal)
+        except GoalError as exc:
+            self.get_logger().error(f"rejected OptimizeGait goal: {exc}")
+            return GoalResponse.REJECT
+        with self._lock:
+            if self._busy:
+                self.get_logger().error("rejected OptimizeGait goal: another optimisation is running (one at a time)")
+                return GoalResponse.REJECT
+            self._busy = True
+        return GoalResponse.ACCEPT
+
+    def _wait_references(self, goal_handle, timeout_s: float = 60.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._lock:
+                robot, human = self._robot_gait, self._human_reference
+            if robot is not None and human is not None and len(robot.points) == len(human.points):
+                return robot, human
+            if goal_handle.is_cancel_requested:
+                raise Cancelled()
+            time.sleep(0.05)
+        raise RuntimeError("no /robot_gait and matching /human_reference received within "
+                           f"{timeout_s:.0f} s (are gait_sim_node and mocap_preprocessor_node running?)")
+
+    def _execute(self, goal_handle):
+        from gait_optimizer_node.run import OptimizationRun
+        try:
+            run = OptimizationRun(self, goal_handle)
+            return run.execute()
+        except Exception as exc:  # the server stays up; the client gets the reason
+            self.get_logger().error(f"optimisation failed: {exc}")
+            goal_handle.abort()
+            return OptimizeGait.Result(message=f"failed: {exc}")
+        finally:
+            self._stop_recording()
+            with self._lock:
+                self._busy = False
+
+    # ---- recording ----------------------------------------------------------------------
+    def _start_recording(self, run_name: str):
+        from gait_optimizer_node.recording import BagRecorder
+        path = self._bag_dir / run_name
+        if path.exists():
+            path = self._bag_dir / f"{run_name}_{_dt.datetime.now():%H%M%S%f}"
+        recorder = BagRecorder(path)
+        with self._lock:
+            latched = [(t, m) for t, m in (("/robot_gait", self._robot_gait),
+                                           ("/human_reference", self._human_reference)) if m is not None]
+        stamp = self.get_clock().now().nanoseconds
+        for topic, msg in latched:
+            recorder.write(topic, "trajectory_msgs/msg/JointTrajectory", serialize_message(msg), stamp)
+        self._recorder = recorder
+        return path
+
+    def _stop_recording(self):
+        recorder, self._recorder = self._recorder, None
+        if recorder is not None:
+            recorder.close()
+
+    # ---- candidate evaluation on the worker pool ------------------------------------------
+    def evaluate_gaits(self, gaits: list[JointTrajectory], trial_ids: list[str], repetitions: int,
+                       seeds: list[int], goal_handle, max_workers: int = 0) -> list[Evaluation]:
+        """Run each gait on a free sim worker (in parallel), wait for its trial verdict."""
+        workers = self._workers[:max_workers] if max_workers > 0 else self._workers
+        for w in workers:
+            if not w.wait_for_server(timeout_sec=30.0):
+                raise RuntimeError(f"ExecuteGait server {w._action_name} not available")
+        pending = list(range(len(gaits)))
+        results: list[Evaluation | None] = [None] * len(gaits)
+        inflight: dict[int, dict] = {}  # worker index -> state
+        while pending or inflight:
+            if goal_handle.is_cancel_requested:
+                for state in inflight.values():
+                    if state.get("handle") is not None:
+                        state["handle"].cancel_goal_async()
+                raise Cancelled()
+            for wi, worker in enumerate(workers):
+                if wi in inflight or not pending:
+                    continue
+                k = pending.pop(0)
+                goal = ExecuteGait.Goal(trial_id=trial_ids[k], gait=gaits[k], repetitions=repetitions,
+                                        seed=int(seeds[k]) % 2**32, use_seed=True)
+                inflight[wi] = {"k": k, "send": worker.send_goal_async(goal), "handle": None,
+                                "result": None, "t_result": None}
+            for wi in list(inflight):
+                state = inflight[wi]
+                k = state["k"]
+                if state["handle"] is None and state["send"].done():
+                    handle = state["send"].result()
+                    if not handle.accepted:
+                        raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} rejected trial {trial_ids[k]}")
+                    state["handle"] = handle
+                    state["result"] = handle.get_result_async()
+                if state["result"] is not None and state["result"].done():
+                    res = state["result"].result().result
+                    if state["t_result"] is None:
+                        state["t_result"] = time.monotonic()
+                    with self._lock:
+                        verdict = self._verdicts.pop(trial_ids[k], None)
+                    timed_out = time.monotonic() - state["t_result"] > self._verdict_timeout_s
+                    if verdict is None and not timed_out:
+                        continue
+                    if verdict is None:
+                        self.get_logger().warning(f"no stability verdict for {trial_ids[k]}: counted unstable")
+                        stable, reason, min_reg = False, "no /stability_verdict received", float("nan")
+                    else:
+                        stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
+                    if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
+                        stable = False
+                    results[k] = Evaluation(trial_ids[k], bool(stable), reason, int(res.falls), float(min_reg),
+                                            list(res.lateral_swing), list(res.forward_distance))
+                    del inflight[wi]
+            time.sleep(0.002)
+        return results
+
+    def publish_progress(self, msg: OptimizationProgress):
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._progress_pub.publish(msg)
+        self._record("/optimization_progress", "gait_interfaces/msg/OptimizationProgress", serialize_message(msg))
+
+    @property
+    def worker_count(self) -> int:
+        return len(self._workers)
+
+
+def main(args=None):
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    rclpy.init(args=args)
+    node = OptimizerNode()
+    executor = MultiThreadedExecutor(num_threads=4 + node.worker_count)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node._stop_recording()
+        executor.shutdown()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,151 @@
+"""One OptimizeGait goal, executed by the optimizer node (see optimizer_node.py)."""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+
+import numpy as np
+
+from gait_interfaces.action import OptimizeGait
+from gait_interfaces.msg import OptimizationProgress
+from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+from gait_optimizer_node.goals import resolve_goal
+from gait_optimizer_node.optimizers import OptimizationCancelled, make_optimizer
+from gait_optimizer_node.problem import GaitProblem
+
+
+def seed_of(goal_seed: int, evaluation_index: int, repetitions: int) -> int:
+    """Noise seed of run 0 of the k-th stability evaluation: disjoint per evaluation, reproducible."""
+    return (int(goal_seed) * 1_000_003 + evaluation_index * repetitions) % 2**32
+
+
+class OptimizationRun:
+    def __init__(self, node, goal_handle):
+        self.node = node
+        self.goal_handle = goal_handle
+        self.goal = resolve_goal(goal_handle.request)
+        self.history = []
+        self.evaluations = []  # Evaluation per stability evaluation, in order
+        self._eval_count = 0
+        requested = int(getattr(goal_handle.request, "max_workers", 0))
+        self.workers = min(requested, node.worker_count) if requested > 0 else node.worker_count
+
+    # stability of a batch of alpha vectors (G,) on the sim pool
+    def _evaluate_alphas(self, alphas, tag: str = "c"):
+        g = self.goal
+        gaits, ids, seeds = [], [], []
+        for a in alphas:
+            k = self._eval_count
+            self._eval_count += 1
+            gaits.append(arrays_to_trajectory(self.problem.joint_names, self.problem.times, self.problem.gait(a)))
+            ids.append(f"{self.run_name}/{tag}{k:05d}")
+            seeds.append(seed_of(g.seed, k, g.repetitions))
+        from gait_optimizer_node.optimizer_node import Cancelled
+        try:
+            out = self.node.evaluate_gaits(gaits, ids, g.repetitions, seeds, self.goal_handle,
+                                           max_workers=self.workers)
+        except Cancelled:
+            raise OptimizationCancelled()
+        self.evaluations.extend(out)
+        return out
+
+    def _on_iteration(self, rec):
+        self.history.append(rec)
+        names = list(self.problem.group_names)
+        alpha = [float(x) for x in rec.alpha]
+        fb = OptimizeGait.Feedback(iteration=rec.iteration, evaluations=rec.evaluations,
+                                   similarity=float(rec.similarity), alpha=alpha, joint_groups=names,
+                                   candidate_similarity=float(rec.candidate_similarity),
+                                   candidate_stable=bool(rec.candidate_stable))
+        self.goal_handle.publish_feedback(fb)
+        self.node.publish_progress(OptimizationProgress(
+            run_name=self.run_name, method=self.goal.method, iteration=rec.iteration,
+            evaluations=rec.evaluations, similarity=float(rec.similarity),
+            candidate_similarity=float(rec.candidate_similarity), candidate_stable=bool(rec.candidate_stable),
+            joint_groups=names, alpha=alpha, delta_alpha=[float(x) for x in rec.delta_alpha]))
+        return None
+
+    def execute(self) -> OptimizeGait.Result:
+        g = self.goal
+        robot_msg, human_msg = self.node._wait_references(self.goal_handle)
+        names, times, robot = trajectory_to_arrays(robot_msg)
+        hnames, _, human = trajectory_to_arrays(human_msg)
+        self.problem = GaitProblem.from_arrays(names, times, robot, hnames, human)
+        self.run_name = g.run_name or f"{g.method}_{_dt.datetime.now():%Y%m%d_%H%M%S}_s{g.seed}"
+        bag_path = self.node._start_recording(self.run_name)
+        self.run_name = bag_path.name
+        log = self.node.get_logger()
+        log.info(f"run {self.run_name}: {g.method}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
+                 f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}")
+
+        zeros = np.zeros(len(self.problem.group_names))
+        initial = self._evaluate_alphas([zeros], tag="initial")[0]
+        if not initial.stable:
+            log.warning(f"the initial gait itself was judged unstable ({initial.reason}); "
+                        "optimising anyway, every accepted candidate must pass")
+        opt = make_optimizer(
+            g.method, self.problem.weights, delta_alpha=g.delta_alpha, seed=g.seed,
+            batch_size=max(1, self.workers),
+            candidates=g.candidates if g.method in ("hill_climbing", "policy_gradient", "cma_es") else None,
+            step_size=g.step_size if g.method == "policy_gradient" else None,
+            convergence_threshold=g.convergence_threshold if g.convergence_threshold > 0 else None,
+            **self.problem.optimizer_params(g.method))
+        result = opt.optimize(lambda alphas: [e.stable for e in self._evaluate_alphas(alphas)],
+                              max_iterations=g.max_iterations, callback=self._on_iteration,
+                              should_stop=lambda: self.goal_handle.is_cancel_requested)
+        cancelled = bool(result.cancelled) or self.goal_handle.is_cancel_requested
+
+        best = np.asarray(result.alpha, dtype=float)
+        final = None
+        if not cancelled:
+            final = self._evaluate_alphas([best], tag="final")[0]
+        optimized = self.problem.gait(best)
+        res = OptimizeGait.Result(
+            similarity=float(result.similarity), alpha=[float(a) for a in best],
+            joint_groups=list(self.problem.group_names),
+            optimized_gait=arrays_to_trajectory(self.problem.joint_names, self.problem.times, optimized),
+            evaluations=int(self._eval_count), iterations=int(result.iterations), bag_path=str(bag_path),
+            stable=bool(final.stable) if final is not None else bool(result.similarity == 0.0 and initial.stable),
+            initial_lateral_swing=_mean(initial.lateral_swing),
+            optimized_lateral_swing=_mean(final.lateral_swing) if final is not None else math.nan,
+            message=("cancelled: best stable gait so far" if cancelled else result.stop_reason))
+        self._write_report(bag_path, res, initial, final, optimized)
+        if cancelled:
+            self.goal_handle.canceled()
+        else:
+            self.goal_handle.succeed()
+        log.info(f"run {self.run_name} done: similarity {res.similarity:.4f}, {res.evaluations} evaluations, "
+                 f"final gait {'stable' if res.stable else 'NOT stable'}")
+        return res
+
+    def _write_report(self, bag_path, res, initial, final, optimized):
+        from gait_optimizer_node.report import plot_alpha_history, plot_trajectories
+        p = self.problem
+        plot_trajectories(bag_path / "trajectories.png", p.joint_names, p.times, p.human, p.robot, optimized,
+                          title=f"{self.goal.method}: similarity {res.similarity:.3f}")
+        if self.history:
+            alphas = [np.zeros(len(p.group_names))] + [r.alpha for r in self.history]
+            sims = [0.0] + [r.similarity for r in self.history]
+            plot_alpha_history(bag_path / "alpha.png", p.group_names, alphas, sims,
+                               title=f"change factor per joint group ({self.goal.method})")
+        swing0, swing1 = res.initial_lateral_swing, res.optimized_lateral_swing
+        change = 100.0 * (swing1 - swing0) / swing0 if swing0 > 0 and math.isfinite(swing1) else math.nan
+        lines = [
+            f"run:                 {self.run_name}",
+            f"method:              {self.goal.method}",
+            f"parameters:          delta_alpha={self.goal.delta_alpha} D={self.goal.candidates} "
+            f"eta={self.goal.step_size} max_iterations={self.goal.max_iterations} seed={self.goal.seed} "
+            f"repetitions={self.goal.repetitions}",
+            f"similarity (Eq. 4):  {res.similarity:.4f}",
+            f"iterations:          {res.iterations}",
+            f"evaluations:         {res.evaluations}",
+            f"final gait stable:   {res.stable}" + (f" ({final.reason})" if final is not None and final.reason else ""),
+            f"lateral swing:       initial {swing0:.4f} m -> optimised {swing1:.4f} m ({change:+.1f} %)",
+            f"stop:                {res.message}",
+            "alpha per joint group:",
+        ] + [f"  {n:16s} {a:.3f}" for n, a in zip(res.joint_groups, res.alpha)]
+        (bag_path / "summary.txt").write_text("\n".join(lines) + "\n")
+
+
+def _mean(values) -> float:
+    return float(np.mean(values)) if len(values) else math.nan
