@@ -1,0 +1,115 @@
+"""Stability evaluation without ROS, for the offline experiment and benchmarks.
+
+The same judgement as the graph: the simulator's trial runner executes a candidate
+``repetitions`` times with seeded noise (gait_sim_node.trial), and the stability monitor's
+verdict functions (stability_monitor_node.regularity) judge the runs. Candidates are spread
+over ``workers`` processes (MuJoCo and the verdicts are CPU-bound; processes sidestep the GIL).
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_optimizer_node.problem import GaitProblem
+
+# One trial runner per worker process, built by the pool initializer (a process-local cache,
+# not shared state: each process owns its MuJoCo model and data).
+_PROCESS_RUNNER = None
+
+
+@dataclass
+class LocalEvaluation:
+    stable: bool
+    reason: str
+    falls: int
+    min_regularity: float
+    lateral_swing: list = field(default_factory=list)     # metres, per run
+    forward_distance: list = field(default_factory=list)  # metres, per run
+
+
+def make_runner(initial_gait=None, noise_scale: float = 1.0):
+    """A TrialRunner on the default model with the given initial gait (default: the CPG gait)."""
+    from gait_sim_node import trial
+    from gait_sim_node.gait import cpg_gait
+    gait = initial_gait if initial_gait is not None else cpg_gait()
+    noise = trial.NoiseConfig().scaled(noise_scale) if hasattr(trial.NoiseConfig, "scaled") else trial.NoiseConfig()
+    return trial.TrialRunner(initial_gait=gait, noise=noise)
+
+
+def _init_process(initial_gait, noise_scale):
+    global _PROCESS_RUNNER
+    _PROCESS_RUNNER = make_runner(initial_gait, noise_scale)
+
+
+def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float) -> LocalEvaluation:
+    """Execute ``candidate_gait`` (a gait_sim_node Gait) and judge it as the monitor would."""
+    from stability_monitor_node.regularity import run_verdict, trial_verdict
+    outcomes = runner.run(candidate_gait, repetitions=repetitions, seed=seed)
+    verdicts = [run_verdict(o.pressures, o.n_cycles, threshold=threshold, fell=o.fell, fall_reason=o.fall_reason)
+                for o in outcomes]
+    tv = trial_verdict(verdicts)
+    return LocalEvaluation(bool(tv.stable), str(tv.reason), sum(o.fell for o in outcomes),
+                           float(tv.min_regularity), [float(o.lateral_swing) for o in outcomes],
+                           [float(o.forward_distance) for o in outcomes])
+
+
+def _judge_in_process(args):
+    gait, repetitions, seed, threshold = args
+    return judge(_PROCESS_RUNNER, gait, repetitions, seed, threshold)
+
+
+class LocalEvaluator:
+    """``evaluate(list of alpha (G,)) -> list[bool]`` on a process pool; keeps every evaluation."""
+
+    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = 5, threshold: float = 0.5,
+                 workers: int = 1, noise_scale: float = 1.0, seed: int = 0):
+        self.problem = problem
+        self.initial_gait = initial_gait
+        self.repetitions = int(repetitions)
+        self.threshold = float(threshold)
+        self.seed = int(seed)
+        self.count = 0
+        self.history: list[LocalEvaluation] = []
+        self._workers = max(1, int(workers))
+        if self._workers > 1:
+            self._pool = mp.get_context("spawn").Pool(self._workers, initializer=_init_process,
+                                                      initargs=(initial_gait, noise_scale))
+            self._runner = None
+        else:
+            self._pool = None
+            self._runner = make_runner(initial_gait, noise_scale)
+
+    def candidate_gait(self, alpha):
+        from dataclasses import replace
+        return replace(self.initial_gait, positions=self.problem.gait(alpha), source="candidate")
+
+    def evaluate_full(self, alphas) -> list[LocalEvaluation]:
+        from gait_optimizer_node.run import seed_of
+        jobs = []
+        for a in alphas:
+            jobs.append((self.candidate_gait(a), self.repetitions,
+                         seed_of(self.seed, self.count, self.repetitions), self.threshold))
+            self.count += 1
+        if self._pool is not None:
+            out = self._pool.map(_judge_in_process, jobs)
+        else:
+            out = [judge(self._runner, *job) for job in jobs]
+        self.history.extend(out)
+        return out
+
+    def __call__(self, alphas) -> list[bool]:
+        return [e.stable for e in self.evaluate_full(alphas)]
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
