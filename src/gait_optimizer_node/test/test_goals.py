@@ -1,0 +1,41 @@
+"""OptimizeGait goal validation: bad goals are refused with the field named; defaults are the paper's."""
+import pytest
+
+from gait_interfaces.action import OptimizeGait
+from gait_optimizer_node.goals import GoalError, resolve_goal
+
+
+def goal(**kw):
+    kw.setdefault("method", "hill_climbing")
+    return OptimizeGait.Goal(**kw)
+
+
+def test_paper_defaults_fill_zero_fields():
+    hc = resolve_goal(goal())
+    assert (hc.delta_alpha, hc.candidates, hc.repetitions) == (0.1, 10, 5)
+    pg = resolve_goal(goal(method="policy_gradient"))
+    assert (pg.delta_alpha, pg.candidates, pg.step_size) == (0.1, 25, 0.2)
+    assert resolve_goal(goal(method="single_component")).delta_alpha == 0.05
+    assert resolve_goal(goal(method="correlation")).delta_alpha == 0.1
+
+
+def test_explicit_values_are_kept():
+    g = resolve_goal(goal(delta_alpha=0.3, candidates=4, max_iterations=7, seed=9, repetitions=2, run_name="r1"))
+    assert (g.delta_alpha, g.candidates, g.max_iterations, g.seed, g.repetitions, g.run_name) == (0.3, 4, 7, 9, 2, "r1")
+
+
+@pytest.mark.parametrize("fields, word", [
+    ({"method": "simulated_annealing"}, "unknown method"),
+    ({"delta_alpha": 1.5}, "delta_alpha"),
+    ({"delta_alpha": -0.1}, "delta_alpha"),
+    ({"delta_alpha": float("nan")}, "delta_alpha"),
+    ({"method": "policy_gradient", "step_size": 2.0}, "step_size"),
+    ({"method": "policy_gradient", "step_size": -1.0}, "step_size"),
+    ({"method": "cma_es", "candidates": 1}, "candidates"),
+    ({"repetitions": 1000}, "repetitions"),
+    ({"run_name": "../escape"}, "run_name"),
+    ({"convergence_threshold": -1.0}, "convergence_threshold"),
+])
+def test_bad_goals_name_the_problem(fields, word):
+    with pytest.raises(GoalError, match=word):
+        resolve_goal(goal(**fields))

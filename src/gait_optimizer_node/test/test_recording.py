@@ -1,0 +1,80 @@
+"""Bags: written with rosbags, readable after a clean close, after SIGINT and after SIGKILL."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from gait_interfaces.msg import FootPressure, StabilityVerdict
+from gait_optimizer_node.recording import BagRecorder, deserialize, iter_messages, summarize
+
+
+def _verdict(i):
+    return StabilityVerdict(trial_id=f"t{i}", repetition=i, regularity=[1.0, 2.0, 3.0, 0.1 * i],
+                            min_regularity=0.1 * i, threshold=0.5, stable=i % 2 == 0, reason=f"r{i}")
+
+
+def test_round_trip_and_summary(tmp_path):
+    path = tmp_path / "bag"
+    with BagRecorder(path) as rec:
+        for i in range(10):
+            rec.write("/stability_verdict", "gait_interfaces/msg/StabilityVerdict", serialize_message(_verdict(i)),
+                      1_000_000_000 + i * 1000)
+            rec.write("/foot_pressure", "gait_interfaces/msg/FootPressure",
+                      serialize_message(FootPressure(trial_id="x", left_front=float(i))), 1_000_000_500 + i * 1000)
+    summary = summarize(path)
+    assert summary.message_count == 20
+    assert {t.name: t.count for t in summary.topics} == {"/foot_pressure": 10, "/stability_verdict": 10}
+    assert "Topic: /stability_verdict | Type: gait_interfaces/msg/StabilityVerdict | Count: 10" in summary.format()
+    decoded = deserialize(path, "/stability_verdict")
+    assert [m.trial_id for m in decoded] == [f"t{i}" for i in range(10)]
+    # rclpy decodes the recorded bytes back to the same message
+    raw = [d for t, _, _, d in iter_messages(path, ["/stability_verdict"])]
+    assert deserialize_message(raw[3], StabilityVerdict) == _verdict(3)
+    stamps = [s for _, _, s, _ in iter_messages(path)]
+    assert stamps == sorted(stamps)
+
+
+WRITER = textwrap.dedent("""
+    import sys, time
+    from rclpy.serialization import serialize_message
+    from gait_interfaces.msg import StabilityVerdict
+    from gait_optimizer_node.recording import BagRecorder
+    rec = BagRecorder(sys.argv[1], flush_interval_s=0.05)
+    i = 0
+    try:
+        while True:
+            rec.write("/stability_verdict", "gait_interfaces/msg/StabilityVerdict",
+                      serialize_message(StabilityVerdict(trial_id=f"t{i}")), 10**9 + i * 10**6)
+            i += 1
+            if i == 50:
+                print("ready", flush=True)
+            time.sleep(0.002)
+    except KeyboardInterrupt:
+        rec.close()
+""")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_bag_survives_interrupt_and_kill(tmp_path, sig):
+    path = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    os.kill(proc.pid, sig)
+    proc.wait(timeout=20)
+    summary = summarize(path)  # opens: metadata.yaml and storage agree
+    assert summary.message_count >= 50
+    trial_ids = [m.trial_id for m in deserialize(path, "/stability_verdict")]
+    assert len(trial_ids) == summary.message_count
+    assert trial_ids == [f"t{i}" for i in range(len(trial_ids))]
+
+
+def test_bag_info_command_reports_unreadable_bag(tmp_path, capsys):
+    from gait_optimizer_node.bag_info import main
+    assert main([str(tmp_path / "missing")]) == 1
+    assert "cannot read bag" in capsys.readouterr().err
