@@ -1,0 +1,525 @@
+"""Trial execution: run a candidate gait N times in MuJoCo the way the method evaluates stability.
+
+One run (repetition), our schedule after Wehner & Bennewitz (2011), all at ``control_rate``:
+
+  phase 0 idle       stand still in the initial gait's standing pose (``TrialTiming.settle``)
+  phase 1 blend in   ramp the initial gait's amplitude up from standing (``ramp_in_cycles``), walk it
+                     at full amplitude (``lead_cycles``), then blend linearly-smoothly from the
+                     initial gait into the candidate (``blend_in_cycles``); both are phase aligned
+                     (each starts its cycle at phase 0), so the blend is between matching postures
+  phase 2 candidate  the candidate's cycles, sample by sample (pressures are recorded here only)
+  phase 3 blend out  blend back from the candidate (its first cycle, continued periodically) into the
+                     initial gait (``blend_out_cycles``), ramp its amplitude down to standing
+                     (``ramp_out_cycles``) and stand still (``final_settle``)
+
+Blending weights follow w(s) = (1 - cos(pi s)) / 2, s in [0, 1] (zero slope at both ends).
+Targets are precomputed for the whole run (vectorised), clipped to the joint ranges and
+rate-limited to the servo's 5 rad/s; the loop then only writes ``ctrl``, calls
+``mujoco.mj_step(model, data, nstep=k)`` and copies a few sensor values per control sample.
+
+The run is aborted at the first fall (see ``FallConfig``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
+
+import mujoco
+import numpy as np
+
+from .gait import Gait, cpg_gait, CPGParams
+from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, foot_geom_mask,
+                    joint_limits, load_model, pressure_indices, qpos_indices)
+
+PHASE_IDLE, PHASE_BLEND_IN, PHASE_CANDIDATE, PHASE_BLEND_OUT = 0, 1, 2, 3
+
+
+@dataclass
+class NoiseConfig:
+    """Seeded per-run noise (our choice of what a real run perturbs). All draws come from
+    ``numpy.random.default_rng([seed, repetition])``, so a (seed, repetition) pair is reproducible.
+
+    joint_std: rad, Gaussian noise on the initial joint angles (the robot never stands exactly
+        the same way); the servos then pull toward the standing targets.
+    yaw_std: rad, Gaussian initial heading of the whole robot.
+    drop_max: m, the robot starts 0..drop_max (uniform) above its resting height and drops onto
+        the floor (the feet do not rest exactly the same).
+    friction_range: (lo, hi), per-run uniform scale of the floor's sliding friction (contact noise).
+    actuator_std: rad, Gaussian noise added to every control target at every control sample
+        (servo resolution / backlash / tracking noise).
+    kp_std: relative Gaussian spread of each servo's position gain per run (servo-to-servo
+        variation); kv is scaled with it.
+    """
+
+    joint_std: float = 0.01
+    yaw_std: float = 0.02
+    drop_max: float = 0.002
+    friction_range: tuple[float, float] = (0.8, 1.2)
+    actuator_std: float = 0.003
+    kp_std: float = 0.03
+
+    @classmethod
+    def none(cls) -> "NoiseConfig":
+        """No noise at all (deterministic runs)."""
+        return cls(0.0, 0.0, 0.0, (1.0, 1.0), 0.0, 0.0)
+
+
+@dataclass
+class TrialTiming:
+    """Schedule of one run (see module docstring). Cycle counts are in cycles of the initial gait,
+    times in seconds."""
+
+    settle: float = 0.5
+    ramp_in_cycles: float = 1.0
+    lead_cycles: float = 0.0
+    blend_in_cycles: float = 1.0
+    blend_out_cycles: float = 1.0
+    ramp_out_cycles: float = 1.0
+    final_settle: float = 0.5
+
+
+@dataclass
+class FallConfig:
+    """Fall detection, checked at every control sample (our thresholds).
+
+    min_height_ratio: fall when the root (chest) height < ratio * its standing height.
+    max_tilt: rad, fall when the chest's up-axis tilts more than this from vertical.
+    nonfoot_contact: fall when any geom not on a foot/sole body touches the floor.
+    """
+
+    min_height_ratio: float = 0.6
+    max_tilt: float = math.radians(45.0)
+    nonfoot_contact: bool = True
+
+
+@dataclass
+class Sample:
+    """One control sample of a run, passed to ``on_sample`` (for publishing).
+
+    qpos, qvel, torque: (25,) in ``joint_names`` order [rad, rad/s, N·m];
+    pressures: (4,) [N] in order LF, LB, RF, RB; time: s since the run started (sim time).
+    """
+
+    repetition: int
+    phase: int
+    time: float
+    joint_names: tuple[str, ...]
+    qpos: np.ndarray
+    qvel: np.ndarray
+    torque: np.ndarray
+    pressures: np.ndarray
+
+
+@dataclass
+class RunOutcome:
+    """Result of one run.
+
+    fell: True if the run was aborted by a fall; fall_time [s since run start] (nan if no fall);
+    fall_reason: text ('' if no fall).
+    pressures: (N, 4) [N] LF, LB, RF, RB over exactly the executed candidate samples (N = all the
+        candidate's samples unless it fell); pressure_times: (N,) [s since candidate start].
+    torso: (M, 3) [m] chest (root) position over the whole run at the control rate;
+    torso_times: (M,) [s since run start] (our addition).
+    lateral_swing: m, mean over the executed candidate cycles of half the peak-to-peak lateral
+        (perpendicular to the initial heading) torso displacement; nan if no whole cycle ran.
+    forward_distance: m, torso displacement along the initial heading over the executed candidate
+        samples.
+    n_cycles: number of candidate cycles executed completely.
+    """
+
+    fell: bool
+    fall_time: float
+    fall_reason: str
+    pressures: np.ndarray
+    pressure_times: np.ndarray
+    torso: np.ndarray
+    lateral_swing: float
+    forward_distance: float
+    n_cycles: int
+    torso_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    repetition: int = 0
+    seed: int = 0
+
+
+def validate_gait(model: mujoco.MjModel, gait: Gait, control_rate: Optional[float] = None,
+                  min_samples_per_cycle: int = 10) -> None:
+    """Check that ``gait`` can be executed on ``model``; raise ``ValueError`` naming the problem.
+
+    Checks: joint names known (HOAP-2 joints with actuators) and unique; positions shape (T, J)
+    matching times (T,); finite values; at least one cycle, at least ``min_samples_per_cycle``
+    samples per cycle, T a whole number of cycles; uniform times starting at 0 (and matching
+    ``control_rate`` [Hz] if given); every angle within its joint's limits.
+    """
+    names = tuple(gait.joint_names)
+    if len(names) == 0:
+        raise ValueError("gait has no joints")
+    unknown = [n for n in names if n not in ALL_JOINTS
+               or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) < 0]
+    if unknown:
+        raise ValueError(f"unknown joint name(s): {', '.join(unknown)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"duplicate joint name(s): {', '.join(dup)}")
+    pos = np.asarray(gait.positions, dtype=float)
+    times = np.asarray(gait.times, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != len(names):
+        raise ValueError(f"positions must have shape (T, {len(names)}), got {pos.shape}")
+    if times.ndim != 1 or len(times) != pos.shape[0]:
+        raise ValueError(f"times has {times.size} entries but positions has {pos.shape[0]} rows")
+    bad = ~np.isfinite(pos)
+    if bad.any():
+        cols = sorted({names[j] for j in np.nonzero(bad)[1]})
+        raise ValueError(f"positions contain NaN/inf for joint(s): {', '.join(cols)}")
+    if not np.all(np.isfinite(times)):
+        raise ValueError("times contain NaN/inf")
+    if not (np.isfinite(gait.cycle_period) and gait.cycle_period > 0):
+        raise ValueError(f"cycle_period must be positive, got {gait.cycle_period}")
+    if int(gait.n_cycles) < 1:
+        raise ValueError(f"n_cycles must be >= 1, got {gait.n_cycles}")
+    if len(times) < 2:
+        raise ValueError(f"too few points: {len(times)}")
+    dt = np.diff(times)
+    if abs(times[0]) > 1e-9 or np.any(dt <= 0) or np.ptp(dt) > 1e-6 * max(1.0, dt.mean()):
+        raise ValueError("times must start at 0 and be uniformly spaced")
+    dt0 = float(dt.mean())
+    if control_rate is not None and abs(dt0 * control_rate - 1.0) > 1e-6:
+        raise ValueError(f"gait sampled at {1 / dt0:.4g} Hz but the simulator runs at {control_rate:.4g} Hz")
+    spc_f = gait.cycle_period / dt0
+    spc = int(round(spc_f))
+    if abs(spc_f - spc) > 1e-6:
+        raise ValueError(f"cycle_period {gait.cycle_period} s is not a whole number of samples ({spc_f:.4f})")
+    if spc < min_samples_per_cycle:
+        raise ValueError(f"too few points per cycle: {spc} < {min_samples_per_cycle}")
+    if len(times) != spc * int(gait.n_cycles):
+        raise ValueError(f"wrong length: {len(times)} points is not {gait.n_cycles} whole cycles "
+                         f"of {spc} points ({spc * int(gait.n_cycles)})")
+    lim = joint_limits(model, names)
+    tol = 1e-6
+    lo = pos < lim[:, 0] - tol
+    hi = pos > lim[:, 1] + tol
+    if lo.any() or hi.any():
+        msgs = []
+        for j, n in enumerate(names):
+            if lo[:, j].any() or hi[:, j].any():
+                msgs.append(f"{n} [{pos[:, j].min():.4f}, {pos[:, j].max():.4f}] outside "
+                            f"[{lim[j, 0]:.4f}, {lim[j, 1]:.4f}] rad")
+        raise ValueError("out-of-limit angles: " + "; ".join(msgs))
+
+
+def _smooth(s: np.ndarray) -> np.ndarray:
+    """Blend weight (1 - cos(pi s)) / 2 for s in [0, 1]."""
+    return 0.5 - 0.5 * np.cos(np.pi * np.clip(s, 0.0, 1.0))
+
+
+class TrialRunner:
+    """Executes candidate gaits on one MuJoCo model (one ``MjData``; not thread-safe).
+
+    model: compiled scene (default ``load_model()``); initial_gait: the robot's stable initial
+    gait (default ``cpg_gait()`` at ``control_rate``), which every run walks into first and
+    returns to; noise: ``NoiseConfig``; control_rate: Hz, the rate of gait samples and of the
+    controller (must divide into whole physics steps).
+    """
+
+    def __init__(self, model: Optional[mujoco.MjModel] = None, initial_gait: Optional[Gait] = None,
+                 noise: NoiseConfig = NoiseConfig(), control_rate: float = 100.0,
+                 timing: TrialTiming = TrialTiming(), fall: FallConfig = FallConfig()):
+        self.model = load_model() if model is None else model
+        self.data = mujoco.MjData(self.model)
+        self.control_rate = float(control_rate)
+        self.noise = noise
+        self.timing = timing
+        self.fall = fall
+        m = self.model
+        steps = 1.0 / (self.control_rate * m.opt.timestep)
+        self.nstep = int(round(steps))
+        if self.nstep < 1 or abs(steps - self.nstep) > 1e-6:
+            raise ValueError(f"control period 1/{control_rate} s is not a whole number of "
+                             f"physics steps of {m.opt.timestep} s")
+        self.joint_names = ALL_JOINTS
+        self.act = actuator_indices(m, ALL_JOINTS)
+        self.qadr = qpos_indices(m, ALL_JOINTS)
+        self.vadr = dof_indices(m, ALL_JOINTS)
+        self.padr = pressure_indices(m)
+        self.limits = joint_limits(m, ALL_JOINTS)
+        self.ctrl_lo = np.where(m.actuator_ctrllimited[self.act].astype(bool),
+                                m.actuator_ctrlrange[self.act, 0], -np.inf)
+        self.ctrl_hi = np.where(m.actuator_ctrllimited[self.act].astype(bool),
+                                m.actuator_ctrlrange[self.act, 1], np.inf)
+        self.foot_mask = foot_geom_mask(m)
+        self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self.root_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chest")
+        # nominal values restored before every run (noise modifies them in place)
+        self._friction0 = m.geom_friction[self.floor_geom].copy()
+        self._gain0 = m.actuator_gainprm[:, 0].copy()
+        self._bias0 = m.actuator_biasprm[:, :3].copy()
+        if initial_gait is None:
+            initial_gait = cpg_gait(CPGParams(), n_cycles=1, control_rate=self.control_rate)
+        validate_gait(m, initial_gait, self.control_rate)
+        self.initial_gait = initial_gait
+        self.standing = self._standing_full(initial_gait)       # (25,) in ALL_JOINTS order
+        self._init_full = self._full(initial_gait)              # (Ng, 25) in ALL_JOINTS order
+        self.standing_height = self._resting_height(self.standing)
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _standing_full(self, gait: Gait) -> np.ndarray:
+        stand = np.zeros(len(ALL_JOINTS))
+        sp = gait.standing_pose()
+        for k, n in enumerate(gait.joint_names):
+            stand[ALL_JOINTS.index(n)] = sp[k]
+        return np.clip(stand, self.limits[:, 0], self.limits[:, 1])
+
+    def _full(self, gait: Gait, fill: Optional[np.ndarray] = None) -> np.ndarray:
+        """(T, 25) trajectory in ALL_JOINTS order; joints the gait lacks come from ``fill``
+        ((T, 25), default the standing pose of the initial gait / zeros)."""
+        T = len(gait.times)
+        if fill is None:
+            out = np.tile(self.standing, (T, 1))
+        else:
+            out = fill.copy()
+        cols = [ALL_JOINTS.index(n) for n in gait.joint_names]
+        out[:, cols] = gait.positions
+        return out
+
+    def _resting_height(self, pose: np.ndarray) -> float:
+        """Root height [m] at which the pose's lowest sole point touches z = 0 (upright root)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.qadr] = pose
+        d.qpos[2] = 1.0
+        mujoco.mj_kinematics(m, d)
+        low = np.inf
+        for g in np.nonzero(self.foot_mask)[0]:
+            if g == self.floor_geom:
+                continue
+            # lowest point of a capsule/box geom: centre z minus its vertical half extent
+            R = d.geom_xmat[g].reshape(3, 3)
+            size = m.geom_size[g]
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                ext = size[0] + abs(R[2, 2]) * size[1]
+            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+                ext = float(np.abs(R[2]) @ size)
+            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE:
+                ext = size[0]
+            else:
+                ext = m.geom_rbound[g]
+            low = min(low, d.geom_xpos[g, 2] - ext)
+        return 1.0 - low
+
+    def schedule(self, candidate: Gait, rng: Optional[np.random.Generator] = None
+                 ) -> tuple[np.ndarray, np.ndarray, slice]:
+        """Control targets of one run.
+
+        Returns (targets (N, 25) [rad] in ALL_JOINTS order, phase (N,) int, candidate slice).
+        With ``rng`` the actuator noise is added. Targets are clipped to the control range and
+        rate-limited to ``MAX_VELOCITY_RAD_S``.
+        """
+        rate = self.control_rate
+        S = self.standing
+        G = self._init_full
+        NG = len(G)
+        spcG = self.initial_gait.samples_per_cycle
+        # the candidate, with joints it lacks taken from the initial gait at the same phase
+        Cfill = G[np.arange(len(candidate.times)) % NG]
+        C = self._full(candidate, fill=Cfill)
+        NC = len(C)
+        spcC = candidate.samples_per_cycle
+        tm = self.timing
+        n_idle = int(round(tm.settle * rate))
+        n_ramp = int(round(tm.ramp_in_cycles * spcG))
+        n_lead = int(round(tm.lead_cycles * spcG))
+        n_bin = int(round(tm.blend_in_cycles * spcG))
+        n_bout = int(round(tm.blend_out_cycles * spcG))
+        n_rout = int(round(tm.ramp_out_cycles * spcG))
+        n_fin = int(round(tm.final_settle * rate))
+
+        segs, phases = [], []
+        # idle
+        segs.append(np.tile(S, (n_idle, 1))); phases.append(np.full(n_idle, PHASE_IDLE))
+        # ramp in + lead + blend in: initial gait from its phase 0, candidate phase-aligned so that
+        # its sample 0 falls on the first candidate sample
+        n_pre = n_ramp + n_lead + n_bin
+        k = np.arange(n_pre)
+        g = G[k % NG]
+        e = _smooth(k / max(n_ramp, 1)) if n_ramp else np.ones(n_pre)
+        pre = S + e[:, None] * (g - S)
+        if n_bin:
+            kb = np.arange(n_bin)
+            w = _smooth((kb + 1) / n_bin)[:, None]
+            c_idx = (kb - n_bin) % spcC                      # candidate's first cycle, wrapped
+            pre[n_ramp + n_lead:] = (1 - w) * pre[n_ramp + n_lead:] + w * C[c_idx]
+        segs.append(pre); phases.append(np.full(n_pre, PHASE_BLEND_IN))
+        # candidate
+        segs.append(C); phases.append(np.full(NC, PHASE_CANDIDATE))
+        # blend out: candidate (first cycle, continued periodically) -> initial gait -> standing
+        n_post = n_bout + n_rout
+        k = np.arange(n_post)
+        gk = G[(n_pre + NC + k) % NG] if spcG == spcC else G[k % NG]
+        ck = C[k % spcC]
+        w = _smooth((k + 1) / max(n_bout, 1))[:, None] if n_bout else np.ones((n_post, 1))
+        walk = (1 - w) * ck + w * gk
+        e = 1.0 - _smooth((k - n_bout + 1) / max(n_rout, 1)) if n_rout else np.ones(n_post)
+        e = np.where(k < n_bout, 1.0, e)
+        post = S + e[:, None] * (walk - S)
+        segs.append(post); phases.append(np.full(n_post, PHASE_BLEND_OUT))
+        segs.append(np.tile(S, (n_fin, 1))); phases.append(np.full(n_fin, PHASE_BLEND_OUT))
+
+        targets = np.concatenate(segs, axis=0)
+        phase = np.concatenate(phases)
+        if rng is not None and self.noise.actuator_std > 0:
+            targets = targets + rng.normal(0.0, self.noise.actuator_std, targets.shape)
+        targets = np.clip(targets, self.ctrl_lo, self.ctrl_hi)
+        targets = self._rate_limit(targets, S)
+        start = n_idle + n_pre
+        return targets, phase, slice(start, start + NC)
+
+    def _rate_limit(self, targets: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Limit target changes to MAX_VELOCITY_RAD_S / control_rate per sample (sequential clip;
+        only rows that exceed the limit cost a Python iteration beyond the vectorised check)."""
+        step = MAX_VELOCITY_RAD_S / self.control_rate
+        d = np.diff(targets, axis=0, prepend=start[None])
+        if np.all(np.abs(d) <= step + 1e-12):
+            return targets
+        out = targets.copy()
+        prev = start.copy()
+        for i in range(len(out)):
+            prev = prev + np.clip(out[i] - prev, -step, step)
+            out[i] = prev
+        return out
+
+    # ------------------------------------------------------------------ running
+    def _reset(self, rng: Optional[np.random.Generator]) -> None:
+        m, d = self.model, self.data
+        nz = self.noise
+        m.geom_friction[self.floor_geom] = self._friction0
+        m.actuator_gainprm[:, 0] = self._gain0
+        m.actuator_biasprm[:, :3] = self._bias0
+        mujoco.mj_resetData(m, d)
+        q = self.standing.copy()
+        yaw, drop = 0.0, 0.0
+        if rng is not None:
+            q = q + rng.normal(0.0, nz.joint_std, q.shape) if nz.joint_std > 0 else q
+            q = np.clip(q, self.limits[:, 0], self.limits[:, 1])
+            yaw = rng.normal(0.0, nz.yaw_std) if nz.yaw_std > 0 else 0.0
+            drop = rng.uniform(0.0, nz.drop_max) if nz.drop_max > 0 else 0.0
+            lo, hi = nz.friction_range
+            m.geom_friction[self.floor_geom, 0] = self._friction0[0] * rng.uniform(lo, hi)
+            if nz.kp_std > 0:
+                scale = np.clip(1.0 + rng.normal(0.0, nz.kp_std, m.nu), 0.5, 1.5)
+                m.actuator_gainprm[:, 0] = self._gain0 * scale
+                m.actuator_biasprm[:, 1:3] = self._bias0[:, 1:3] * scale[:, None]
+        d.qpos[self.qadr] = q
+        d.qpos[0:2] = 0.0
+        d.qpos[2] = self.standing_height + 0.0005 + drop   # 0.5 mm above: no initial penetration
+        d.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        d.ctrl[self.act] = self.standing
+        mujoco.mj_forward(m, d)
+        self._heading = np.array([math.cos(yaw), math.sin(yaw)])
+
+    def run(self, candidate: Gait, repetitions: int = 5, seed: int = 0,
+            on_sample: Optional[Callable[[Sample], None]] = None,
+            should_stop: Optional[Callable[[], bool]] = None) -> list[RunOutcome]:
+        """Execute ``candidate`` ``repetitions`` times (noise seeded by (seed, repetition)).
+
+        on_sample(Sample) is called after every control sample; should_stop() is polled every
+        10 control samples and, when it returns True, the current run is abandoned and the runs
+        completed so far are returned. Raises ``ValueError`` for an invalid candidate.
+        """
+        validate_gait(self.model, candidate, self.control_rate)
+        outcomes = []
+        for rep in range(int(repetitions)):
+            rng = np.random.default_rng([int(seed), rep])
+            out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop)
+            if out is None:
+                break
+            outcomes.append(out)
+        return outcomes
+
+    def _run_once(self, candidate: Gait, rng, rep: int, seed: int, on_sample, should_stop
+                  ) -> Optional[RunOutcome]:
+        m, d = self.model, self.data
+        targets, phase, cand = self.schedule(candidate, rng)
+        self._reset(rng)
+        N = len(targets)
+        nstep = self.nstep
+        dt_c = 1.0 / self.control_rate
+        ctrl = d.ctrl
+        act = self.act
+        act_is_identity = bool(np.array_equal(act, np.arange(m.nu)))
+        sensordata = d.sensordata
+        padr = self.padr
+        p0 = int(padr[0])
+        p_contig = bool(np.array_equal(padr, np.arange(p0, p0 + 4)))
+        qpos = d.qpos
+        press = np.zeros((N, 4))
+        torso = np.zeros((N, 3))
+        z_min = self.fall.min_height_ratio * self.standing_height
+        cos_tilt = math.cos(self.fall.max_tilt)
+        check_contact = self.fall.nonfoot_contact
+        foot_mask = self.foot_mask
+        fell, fall_time, reason = False, float("nan"), ""
+        n_done = N
+        step = mujoco.mj_step
+        for i in range(N):
+            if act_is_identity:
+                ctrl[:] = targets[i]
+            else:
+                ctrl[act] = targets[i]
+            step(m, d, nstep=nstep)
+            press[i] = sensordata[p0:p0 + 4] if p_contig else sensordata[padr]
+            torso[i] = qpos[0:3]
+            # --- fall detection (cheap scalar tests first)
+            z = qpos[2]
+            qx, qy = qpos[4], qpos[5]
+            if z < z_min:
+                fell, reason = True, f"torso height {z:.3f} m below {z_min:.3f} m"
+            elif 1.0 - 2.0 * (qx * qx + qy * qy) < cos_tilt:
+                tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
+                fell, reason = True, f"torso tilt {tilt:.1f} deg"
+            elif check_contact and d.ncon:
+                geom = d.contact.geom
+                bad = ~(foot_mask[geom[:, 0]] & foot_mask[geom[:, 1]])
+                if bad.any():
+                    g = geom[int(np.argmax(bad))]
+                    other = g[0] if not foot_mask[g[0]] else g[1]
+                    fell = True
+                    reason = f"non-foot geom '{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(other))}' touched the floor"
+            if on_sample is not None:
+                on_sample(Sample(rep, int(phase[i]), (i + 1) * dt_c, self.joint_names,
+                                 qpos[self.qadr].copy(), d.qvel[self.vadr].copy(),
+                                 d.actuator_force[act].copy(), press[i].copy()))
+            if fell:
+                fall_time = (i + 1) * dt_c
+                n_done = i + 1
+                break
+            if should_stop is not None and i % 10 == 0 and should_stop():
+                return None
+        # --- outcome over the executed candidate samples
+        c0, c1 = cand.start, min(cand.stop, n_done)
+        n_exec = max(0, c1 - c0)
+        spc = candidate.samples_per_cycle
+        pr = press[c0:c0 + n_exec].copy()
+        tor = torso[:n_done].copy()
+        n_cyc = n_exec // spc
+        heading = self._heading
+        lateral_axis = np.array([-heading[1], heading[0]])
+        if n_exec > 0:
+            seg = torso[c0:c0 + n_exec, :2]
+            fwd = float((seg[-1] - seg[0]) @ heading) if n_exec > 1 else 0.0
+            lat = seg @ lateral_axis
+            if n_cyc:
+                amps = [np.ptp(lat[k * spc:(k + 1) * spc]) / 2 for k in range(n_cyc)]
+                swing = float(np.mean(amps))
+            else:
+                swing = float("nan")
+        else:
+            fwd, swing = 0.0, float("nan")
+        return RunOutcome(fell=fell, fall_time=fall_time, fall_reason=reason, pressures=pr,
+                          pressure_times=np.arange(n_exec) * dt_c, torso=tor,
+                          lateral_swing=swing, forward_distance=fwd, n_cycles=int(n_cyc),
+                          torso_times=np.arange(1, n_done + 1) * dt_c, repetition=rep, seed=int(seed))
+
+    def run_initial(self, n_cycles: int = 5, repetitions: int = 1, seed: int = 0, **kw) -> list[RunOutcome]:
+        """Run the initial gait itself as the candidate (``n_cycles`` cycles)."""
+        return self.run(self.initial_gait.repeat(n_cycles), repetitions=repetitions, seed=seed, **kw)
