@@ -1,3 +1,5 @@
+import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'gait_sim_node'
@@ -9,7 +11,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # the MJCF model also under share/ (ROS convention: get_package_share_directory)
+        ('share/' + package_name + '/models', sorted(glob.glob(package_name + '/models/*.xml'))),
     ],
+    package_data={package_name: ['models/*.xml']},
     include_package_data=True,
     install_requires=['setuptools'],
     zip_safe=True,
