@@ -134,7 +134,12 @@ class StabilityMonitor(Node):
             trial_id=msg.trial_id, repetition=int(msg.repetition), phase=int(msg.phase),
             pressures=np.array([msg.left_front, msg.left_back, msg.right_front, msg.right_back]),
             stamp=_stamp_s(msg.header), run_end=bool(msg.run_end), fell=bool(msg.fell))
-        for event in self._trackers[ns].feed(sample):
+        try:
+            events = self._trackers[ns].feed(sample)
+        except Exception as exc:  # never let one bad sample take the monitor down
+            self.get_logger().error(f"{ns}/foot_pressure sample of {msg.trial_id!r} not judged: {exc!r}")
+            return
+        for event in events:
             self._publish(event, msg.header)
 
     def _on_joint_state(self, ns: str, msg: JointState) -> None:
@@ -158,13 +163,13 @@ class StabilityMonitor(Node):
         msg.falls = int(event.falls)
         self._pub.publish(msg)
         self.verdicts_published += 1
-        what = "trial" if event.repetition < 0 else f"run {event.repetition}"
-        log = self.get_logger().info if v.stable else self.get_logger().warning
-        if event.repetition < 0:
-            log(f"{event.trial_id} {what}: {'stable' if v.stable else 'UNSTABLE'} ({v.reason})")
+        # rclpy forbids two severities from one call site: one call per severity.
+        if event.repetition >= 0:
+            self.get_logger().debug(f"{event.trial_id} run {event.repetition}: {v.reason}")
+        elif v.stable:
+            self.get_logger().info(f"{event.trial_id}: stable ({v.reason})")
         else:
-            self.get_logger().debug(f"{event.trial_id} {what}: {v.reason}")
-
+            self.get_logger().warning(f"{event.trial_id}: UNSTABLE ({v.reason})")
 
 def main(args=None) -> int:
     rclpy.init(args=args)

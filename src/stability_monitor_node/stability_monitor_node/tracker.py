@@ -81,9 +81,9 @@ def resample_uniform(stamps, rows) -> tuple[np.ndarray, int]:
         (rows on the uniform grid (M, 4), number of samples that were missing = M - N).
         Without usable stamps (NaN, non-increasing, < 3 samples) the rows come back unchanged.
     """
-    t = np.asarray(stamps, dtype=float)
-    x = np.asarray(rows, dtype=float).reshape(len(t), -1)
-    if len(t) < 3 or not np.all(np.isfinite(t)):
+    t = np.asarray(stamps, dtype=float).reshape(-1)
+    x = np.asarray(rows, dtype=float)
+    if len(t) < 3 or x.ndim != 2 or x.shape[0] != len(t) or not np.all(np.isfinite(t)):
         return x, 0
     dt = np.diff(t)
     if np.any(dt <= 0):

@@ -125,3 +125,10 @@ def test_threshold_and_cycles_are_used(streams):
     # Judged as 4 cycles, a five-cycle signal is not regular.
     ev4 = feed_all(TrialTracker(n_cycles=4), streams.trial_samples("h", ["regular"], rng))
     assert not ev4[0].verdict.stable
+
+
+def test_run_end_without_candidate_samples_is_unstable_not_an_error(streams):
+    tr = TrialTracker()
+    ev = tr.feed(PressureSample("x", 0, 1, np.ones(4), 0.0))
+    ev += tr.feed(PressureSample("x", 0, 3, np.ones(4), 0.01, run_end=True))
+    assert len(ev) == 1 and not ev[0].verdict.stable and "0 candidate-phase samples" in ev[0].verdict.reason
