@@ -243,10 +243,10 @@ class _Publisher:
         n = len(joint_names)
         self.js = JointState()
         self.js.name = list(joint_names)
-        self._pos = array.array("d", bytes(8 * n))
-        self._vel = array.array("d", bytes(8 * n))
-        self._eff = array.array("d", bytes(8 * n))
-        self.js.position, self.js.velocity, self.js.effort = self._pos, self._vel, self._eff
+        self.js.position, self.js.velocity, self.js.effort = (array.array("d", bytes(8 * n)) for _ in range(3))
+        # the setters may copy (they do when field checks are off): take the message's own buffers
+        self._pos, self._vel, self._eff = self.js.position, self.js.velocity, self.js.effort
+        assert isinstance(self._pos, array.array) and self._pos is not self._vel
         self._pos_np = np.frombuffer(self._pos, dtype=float)
         self._vel_np = np.frombuffer(self._vel, dtype=float)
         self._eff_np = np.frombuffer(self._eff, dtype=float)

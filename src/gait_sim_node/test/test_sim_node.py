@@ -1,0 +1,310 @@
+"""SimNode in an executor with test clients: a short trial end to end (JointState, FootPressure
+with its run_end / trial-close samples, feedback, result), goal rejection, the latched
+/robot_gait, cancellation, parameter validation, and a two-worker pool in one process.
+
+The trials are shortened to one gait cycle of the robot gait (the runner accepts any whole
+number of cycles) to keep the suite's run time modest.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from gait_interfaces.action import ExecuteGait
+from gait_interfaces.msg import FootPressure
+from gait_sim_node import model as model_mod
+from gait_sim_node import trial as trial_mod
+from gait_sim_node.sim_node import (FOOT_PRESSURE_QOS, ROBOT_GAIT_QOS, SimNode, gait_to_trajectory,
+                                    scaled_noise, trajectory_to_gait)
+
+
+class Client:
+    """A test client node: subscribes to a worker's topics and talks to its action server."""
+
+    def __init__(self, context, ns: str = "", name: str = "test_client"):
+        self.node = rclpy.create_node(name, context=context)
+        self.js: list[JointState] = []
+        self.fp: list[FootPressure] = []
+        self.fp_wall: list[float] = []
+        prefix = f"/{ns}" if ns else ""
+        self.node.create_subscription(JointState, f"{prefix}/joint_states", self.js.append,
+                                      qos_profile_sensor_data)
+        self.node.create_subscription(FootPressure, f"{prefix}/foot_pressure", self._on_fp,
+                                      FOOT_PRESSURE_QOS)
+        self.action = ActionClient(self.node, ExecuteGait, f"{prefix}/execute_gait")
+        self.feedback: list = []
+
+    def _on_fp(self, msg):
+        self.fp.append(msg)
+        self.fp_wall.append(time.monotonic())
+
+    def closed(self, trial_id: str) -> bool:
+        return any(m.trial_id == trial_id and m.run_end and m.phase == FootPressure.PHASE_IDLE
+                   for m in self.fp)
+
+    def send(self, executor, spin, goal, timeout=10.0):
+        """Send ``goal``; return the goal handle once accepted/rejected."""
+        assert self.action.wait_for_server(timeout_sec=5.0)
+        fut = self.action.send_goal_async(goal, feedback_callback=lambda m: self.feedback.append(m.feedback))
+        assert spin(executor, fut.done, timeout)
+        return fut.result()
+
+    def result(self, executor, spin, handle, timeout=60.0):
+        fut = handle.get_result_async()
+        assert spin(executor, fut.done, timeout), "no action result in time"
+        return fut.result()
+
+
+def short_goal(node: SimNode, trial_id: str, repetitions=1, seed=7, cycles=1) -> ExecuteGait.Goal:
+    """The robot gait itself, shortened to ``cycles`` cycles, as a goal."""
+    return ExecuteGait.Goal(trial_id=trial_id, gait=gait_to_trajectory(node.initial_gait.repeat(cycles)),
+                            repetitions=repetitions, seed=seed, use_seed=True)
+
+
+@pytest.fixture
+def executor(ros_context):
+    ex = MultiThreadedExecutor(num_threads=4, context=ros_context)
+    yield ex
+    ex.shutdown(timeout_sec=5.0)
+
+
+def _run_samples(fp, trial_id, k):
+    return [m for m in fp if m.trial_id == trial_id and m.repetition == k and not m.run_end]
+
+
+# ------------------------------------------------------------------------------------------
+
+def test_helpers_roundtrip_and_noise_scale():
+    from gait_sim_node.gait import cpg_gait
+    g = cpg_gait(n_cycles=2)
+    msg = gait_to_trajectory(g)
+    assert len(msg.points) == len(g.times) and list(msg.joint_names) == list(g.joint_names)
+    back = trajectory_to_gait(msg, g, model_mod.load_model())
+    np.testing.assert_allclose(back.positions, g.positions)
+    np.testing.assert_allclose(back.times, g.times)
+    assert back.n_cycles == 2 and back.cycle_period == pytest.approx(g.cycle_period)
+    assert scaled_noise(0.0) == trial_mod.NoiseConfig.none()
+    assert scaled_noise(1.0) == trial_mod.NoiseConfig()
+    half = scaled_noise(0.5)
+    assert half.actuator_std == pytest.approx(0.5 * trial_mod.NoiseConfig().actuator_std)
+    lo, hi = trial_mod.NoiseConfig().friction_range
+    assert half.friction_range == pytest.approx((1 + 0.5 * (lo - 1), 1 + 0.5 * (hi - 1)))
+    with pytest.raises(ValueError):
+        scaled_noise(-1.0)
+
+
+def test_short_trial_streams_topics_and_returns_result(ros_context, executor, spin):
+    node = SimNode(context=ros_context)
+    client = Client(ros_context)
+    executor.add_node(node)
+    executor.add_node(client.node)
+    # let discovery match the subscriptions before the trial starts streaming
+    spin(executor, lambda: node.count_subscribers("foot_pressure") >= 1 and
+         node.count_subscribers("joint_states") >= 1, 5.0)
+    goal = short_goal(node, "trial-a", repetitions=2, seed=11)
+    handle = client.send(executor, spin, goal)
+    assert handle.accepted
+    res = client.result(executor, spin, handle).result
+    assert spin(executor, lambda: client.closed("trial-a"), 10.0), "trial close sample not received"
+
+    # --- result
+    assert res.runs == 2 and len(res.fell) == 2 and len(res.lateral_swing) == 2
+    assert len(res.forward_distance) == 2 and len(res.fall_time) == 2 and len(res.fall_reason) == 2
+    assert res.falls == sum(res.fell)
+    for fell, ft, why in zip(res.fell, res.fall_time, res.fall_reason):
+        assert (math.isnan(ft) and why == "") if not fell else (ft > 0 and why)
+    # --- feedback: one per run, in order
+    assert [f.repetition for f in client.feedback] == [0, 1]
+    assert all(f.repetitions == 2 for f in client.feedback)
+    assert [f.fell for f in client.feedback] == list(res.fell)
+
+    # --- foot_pressure: per run all control samples (publish_rate = control rate), then exactly
+    # one run_end marker carrying `fell`, then the trial close (PHASE_IDLE, repetition = runs)
+    fp = [m for m in client.fp if m.trial_id == "trial-a"]
+    full_len = len(node.runner.schedule(node.initial_gait.repeat(1))[0])
+    markers = [m for m in fp if m.run_end]
+    assert [(m.repetition, m.phase == FootPressure.PHASE_IDLE) for m in markers] == [(0, False), (1, False), (2, True)]
+    assert [m.fell for m in markers[:2]] == list(res.fell)
+    assert fp[-1] is markers[-1]
+    idx = [fp.index(m) for m in markers]
+    for k in range(2):
+        samples = _run_samples(fp, "trial-a", k)
+        expected = round(res.fall_time[k] * 100) if res.fell[k] else full_len
+        assert len(samples) == expected
+        assert max(fp.index(s) for s in samples) < idx[k]   # the marker is the run's last sample
+        phases = [s.phase for s in samples]
+        assert phases == sorted(phases)                    # idle -> blend in -> candidate -> out
+        if not res.fell[k]:
+            assert set(phases) == {0, 1, 2, 3}
+        # standing/walking: the sole sensors carry the robot (~7 kg) at least in the idle phase
+        idle = np.array([[s.left_front, s.left_back, s.right_front, s.right_back]
+                         for s in samples if s.phase == 0])
+        assert idle.sum(axis=1).max() > 0.5 * model_mod.HOAP2_MASS_KG * 9.81
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in fp]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:])), "sim-time stamps must not go back"
+    assert stamps[1] - stamps[0] == pytest.approx(0.01, abs=1e-6)
+
+    # --- joint_states: best effort, so some may be lost; the ones received are complete
+    assert len(client.js) > 10
+    m = client.js[-1]
+    assert list(m.name) == list(model_mod.ALL_JOINTS)
+    assert len(m.position) == len(m.velocity) == len(m.effort) == 25
+    assert np.all(np.isfinite(m.position)) and np.any(np.asarray(m.effort) != 0.0)
+    lim = model_mod.joint_limits(node.model, model_mod.ALL_JOINTS)
+    assert np.all(np.asarray(m.position) > lim[:, 0] - 0.1) and np.all(np.asarray(m.position) < lim[:, 1] + 0.1)
+    node.destroy_node()
+    client.node.destroy_node()
+
+
+def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, spin):
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("noise", value=0.0)])
+    client = Client(ros_context)
+    executor.add_node(node)
+    executor.add_node(client.node)
+    good = node.initial_gait.repeat(1)
+
+    def goal_with(names=None, mutate=None, drop_last_value=False):
+        traj = gait_to_trajectory(good)
+        if names is not None:
+            traj.joint_names = names
+        if mutate is not None:
+            p = list(traj.points[3].positions)
+            p[mutate[0]] = mutate[1]
+            traj.points[3].positions = p
+        if drop_last_value:
+            traj.points[5].positions = list(traj.points[5].positions)[:-1]
+        return ExecuteGait.Goal(trial_id="bad", gait=traj, repetitions=1)
+
+    names = list(good.joint_names)
+    knee = names.index("lleg_joint_4")
+    hi = model_mod.joint_limits(node.model, ["lleg_joint_4"])[0, 1]
+    bad_goals = {
+        "unknown joint": goal_with(names=names[:-1] + ["tail_joint_1"]),
+        "NaN": goal_with(mutate=(knee, float("nan"))),
+        "out of limit": goal_with(mutate=(knee, hi + 0.2)),
+        "wrong point length": goal_with(drop_last_value=True),
+        "not whole cycles": ExecuteGait.Goal(trial_id="bad", repetitions=1, gait=gait_to_trajectory(
+            type(good)(joint_names=good.joint_names, times=good.times[:-7], positions=good.positions[:-7],
+                       cycle_period=good.cycle_period, n_cycles=1))),
+    }
+    for what, goal in bad_goals.items():
+        handle = client.send(executor, spin, goal)
+        assert not handle.accepted, f"goal with {what} was accepted"
+    # no trial was started by a rejected goal
+    assert not any(m.trial_id == "bad" for m in client.fp)
+    handle = client.send(executor, spin, short_goal(node, "good", repetitions=1))
+    assert handle.accepted
+    res = client.result(executor, spin, handle).result
+    assert res.runs == 1 and len(res.fell) == 1
+    node.destroy_node()
+    client.node.destroy_node()
+
+
+def test_robot_gait_is_latched_for_late_subscribers(ros_context, executor, spin):
+    node = SimNode(context=ros_context)
+    executor.add_node(node)
+    spin(executor, lambda: False, 0.3)   # published at start-up, before anyone subscribed
+    late = rclpy.create_node("late_subscriber", context=ros_context)
+    got: list[JointTrajectory] = []
+    late.create_subscription(JointTrajectory, "/robot_gait", got.append, ROBOT_GAIT_QOS)
+    executor.add_node(late)
+    assert spin(executor, lambda: bool(got), 10.0), "late subscriber did not get /robot_gait"
+    msg = got[0]
+    g = node.initial_gait
+    assert list(msg.joint_names) == list(model_mod.WALKING_JOINTS)
+    assert len(msg.points) == len(g.times) == 5 * g.samples_per_cycle
+    t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points]
+    np.testing.assert_allclose(t, g.times, atol=1e-9)
+    np.testing.assert_allclose(np.array([p.positions for p in msg.points]), g.positions)
+    node.destroy_node()
+    late.destroy_node()
+
+
+def test_cancel_closes_trial_and_publish_rate_decimates(ros_context, executor, spin):
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("publish_rate", value=25.0)])
+    client = Client(ros_context)
+    executor.add_node(node)
+    executor.add_node(client.node)
+    spin(executor, lambda: node.count_subscribers("foot_pressure") >= 1, 5.0)
+    handle = client.send(executor, spin, short_goal(node, "to-cancel", repetitions=4))
+    assert handle.accepted
+    assert spin(executor, lambda: len(client.feedback) >= 1, 30.0)
+    cancel = handle.cancel_goal_async()
+    assert spin(executor, cancel.done, 10.0)
+    res = client.result(executor, spin, handle)
+    assert res.status == 5  # GoalStatus.STATUS_CANCELED
+    assert 1 <= res.result.runs < 4
+    assert spin(executor, lambda: client.closed("to-cancel"), 10.0)
+    close = [m for m in client.fp if m.trial_id == "to-cancel" and m.phase == 0 and m.run_end]
+    assert len(close) == 1 and close[0].repetition == res.result.runs
+    # every 4th control sample of run 0 (25 Hz of 100 Hz), starting with the first
+    n0 = (round(res.result.fall_time[0] * 100) if res.result.fell[0]
+          else len(node.runner.schedule(node.initial_gait.repeat(1))[0]))
+    samples = _run_samples(client.fp, "to-cancel", 0)
+    assert len(samples) == math.ceil(n0 / 4)
+    st = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in samples]
+    assert np.allclose(np.diff(st), 0.04, atol=1e-6)
+    # run-time parameter validation: a bad value is refused with a reason, a good one accepted
+    r = node.set_parameters([Parameter("publish_rate", value=0.0)])[0]
+    assert not r.successful and "publish_rate" in r.reason
+    r = node.set_parameters([Parameter("real_time_factor", value=-1.0)])[0]
+    assert not r.successful and "real_time_factor" in r.reason
+    assert node.set_parameters([Parameter("noise", value=0.5)])[0].successful
+    node.destroy_node()
+    client.node.destroy_node()
+
+
+@pytest.mark.parametrize("override, word", [
+    (Parameter("noise", value=-0.5), "noise"),
+    (Parameter("initial_gait", value="/nonexistent/walk.csv"), "initial_gait"),
+    (Parameter("model", value="/nonexistent/scene.xml"), "model"),
+    (Parameter("cpg.hip_height", value=0.5), "hip_height"),
+])
+def test_invalid_parameters_fail_with_clear_error(ros_context, override, word):
+    with pytest.raises(Exception) as info:
+        SimNode(context=ros_context, parameter_overrides=[override])
+    assert word in str(info.value)
+
+
+def test_two_namespaced_workers_serve_in_parallel(ros_context, executor, spin):
+    nodes = [SimNode(namespace=ns, context=ros_context,
+                     parameter_overrides=[Parameter("seed", value=100 * k)])
+             for k, ns in enumerate(("sim1", "sim2"))]
+    clients = [Client(ros_context, ns, name=f"client_{ns}") for ns in ("sim1", "sim2")]
+    for n in nodes:
+        executor.add_node(n)
+    for c in clients:
+        executor.add_node(c.node)
+    spin(executor, lambda: all(n.count_subscribers("foot_pressure") >= 1 for n in nodes), 5.0)
+    assert nodes[0].resolve_topic_name("execute_gait") == "/sim1/execute_gait"
+    # record, inside each worker, the wall time of every simulated control sample
+    sim_wall = [[], []]
+    for k, n in enumerate(nodes):
+        inner = n._pub.on_sample
+        n._pub.on_sample = lambda s, inner=inner, rec=sim_wall[k]: (rec.append(time.monotonic()), inner(s))
+    handles = [c.send(executor, spin, short_goal(n, f"par-{k}", repetitions=1, seed=k))
+               for k, (n, c) in enumerate(zip(nodes, clients))]
+    assert all(h.accepted for h in handles)
+    results = [c.result(executor, spin, h).result for c, h in zip(clients, handles)]
+    for k, c in enumerate(clients):
+        assert spin(executor, lambda: c.closed(f"par-{k}"), 10.0)
+        # each worker's topic carries only its own trial
+        assert {m.trial_id for m in c.fp} == {f"par-{k}"}
+    assert all(r.runs == 1 for r in results)
+    # parallel: each worker simulated while the other one did (the intervals overlap)
+    assert all(len(w) > 100 for w in sim_wall)
+    assert max(w[0] for w in sim_wall) < min(w[-1] for w in sim_wall)
+    for n in nodes:
+        n.destroy_node()
+    for c in clients:
+        c.node.destroy_node()
