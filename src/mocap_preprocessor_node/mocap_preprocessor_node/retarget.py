@@ -185,21 +185,30 @@ def _bone_end(motion: Motion, roles: dict, seg_role: str, child_role: str, ref: 
                      "its direction", file=motion.source, step="retarget")
 
 
+def heading_frame(motion: Motion, roles: dict) -> Rotation:
+    """H0: the reference pose's body frame (x forward, y left, z up) as a rotation to world.
+
+    up = pelvis -> head (or neck), left = right hip -> left hip made orthogonal to up,
+    forward = left × up."""
+    P0 = motion.ref_positions
+    top = roles.get("head", roles["neck"])
+    up = _unit(P0[top] - P0[roles["pelvis"]])
+    left = P0[roles["l_thigh"]] - P0[roles["r_thigh"]]
+    left = left - np.dot(left, up) * up
+    if np.linalg.norm(left) < 1e-9 or np.linalg.norm(up) < 0.5:
+        raise MocapError("reference pose: hips coincide or lie on the vertical; cannot find "
+                         "left/right", file=motion.source, step="retarget")
+    left = _unit(left)
+    return Rotation.from_matrix(np.column_stack([np.cross(left, up), left, up]))
+
+
 def anatomical_frames(motion: Motion, roles: dict) -> dict:
     """Anatomical frames A_s(t) (scipy Rotation of length T, anatomical -> world) per role.
 
     See the module docstring for the construction from the reference pose.
     """
     P0 = motion.ref_positions
-    top = roles.get("head", roles["neck"])
-    up = _unit(P0[top] - P0[roles["pelvis"]])
-    left = P0[roles["l_thigh"]] - P0[roles["r_thigh"]]
-    left = _unit(left - np.dot(left, up) * up)
-    if np.linalg.norm(left) < 0.5:
-        raise MocapError("reference pose: hips coincide or lie on the vertical; cannot find "
-                         "left/right", file=motion.source, step="retarget")
-    fwd = np.cross(left, up)
-    H0 = Rotation.from_matrix(np.column_stack([fwd, left, up]))
+    H0 = heading_frame(motion, roles)
     # Neutral frames, proximal to distal: the pelvis/trunk/neck take the heading frame, the
     # thigh and shank are laid along their bones, the foot keeps the rest-pose ankle (its roll
     # about its own long axis is not visible in bone geometry, so the rest ankle is neutral).
