@@ -7,12 +7,15 @@ simulator node follows it; FootPressure.msg states it too):
 - Every sample carries ``trial_id`` (the ExecuteGait trial), ``repetition`` (0-based run
   index), ``phase`` (0 idle, 1 blend in, 2 candidate = the executed cycles, 3 blend out) and the
   four sole forces (N). Samples with ``trial_id == ""`` (standing by between trials) are ignored.
-- ``run_end = true`` on the last sample of every run (the run ``repetition``); ``fell = true``
-  as well when that run was aborted because the robot fell. The run is judged then, from its
-  phase-2 samples (``regularity.run_verdict``), and one run event is emitted.
+- ``run_end = true`` on the last sample of every COMPLETED run (the run ``repetition``);
+  ``fell = true`` as well when that run was aborted because the robot fell. The run is judged
+  then, from its phase-2 samples (``regularity.run_verdict``), and one run event is emitted.
+  The run_end sample itself is a marker: its forces are not judged (gait_sim_node repeats the
+  run's last control sample in it).
 - A sample with ``phase == PHASE_IDLE`` and ``run_end = true`` closes the trial ``trial_id``;
   its ``repetition`` holds the number of runs the trial had. The trial event is emitted then
-  (``regularity.trial_verdict``).
+  (``regularity.trial_verdict``). A run interrupted by a cancel has no ``run_end`` and is not
+  counted in that number: an open run with ``repetition >= number`` is dropped without verdict.
 
 Robustness against lost samples (the topic is best effort), our choices:
 - A sample of another trial_id while a trial is open closes the open trial first (its close
@@ -145,11 +148,13 @@ class TrialTracker:
             self._run = _Run(rep)
         run = self._run
         run.last_phase = int(s.phase)
-        if s.phase == PHASE_CANDIDATE:
+        if s.run_end:
+            # The run_end sample is a marker (gait_sim_node repeats the run's last control
+            # sample in it); its forces are not judged, so they are never counted twice.
+            events.append(self._finish(run, fell=bool(s.fell), stamp=s.stamp))
+        elif s.phase == PHASE_CANDIDATE:
             run.stamps.append(float(s.stamp))
             run.rows.append(np.asarray(s.pressures, dtype=float).reshape(4))
-        if s.run_end:
-            events.append(self._finish(run, fell=bool(s.fell), stamp=s.stamp))
         return events
 
     def flush(self, stamp: float = math.nan) -> list[VerdictEvent]:
@@ -187,7 +192,12 @@ class TrialTracker:
     def _close_trial(self, expected: Optional[int], stamp: float) -> list[VerdictEvent]:
         events = []
         if self._run is not None:
-            events.append(self._finish_lost(stamp))
+            if expected is not None and self._run.repetition >= expected:
+                # Interrupted (cancelled) run: the close sample does not count it, so neither
+                # do we; it gets no verdict.
+                self._run = None
+            else:
+                events.append(self._finish_lost(stamp))
         n = max([expected or 0] + [k + 1 for k in self._runs])
         runs = []
         for k in range(n):

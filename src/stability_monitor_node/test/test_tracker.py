@@ -132,3 +132,24 @@ def test_run_end_without_candidate_samples_is_unstable_not_an_error(streams):
     ev = tr.feed(PressureSample("x", 0, 1, np.ones(4), 0.0))
     ev += tr.feed(PressureSample("x", 0, 3, np.ones(4), 0.01, run_end=True))
     assert len(ev) == 1 and not ev[0].verdict.stable and "0 candidate-phase samples" in ev[0].verdict.reason
+
+
+def test_sim_style_marker_and_cancelled_run(streams):
+    """gait_sim_node's protocol: run_end is an extra sample repeating the last one; a cancelled
+    run has no run_end and is not counted by the close sample."""
+    rng = np.random.default_rng(9)
+    s = streams.run_samples("s", 0, "regular", rng)
+    s[-1]["run_end"] = False
+    s.append(dict(s[-1], run_end=True))                       # marker = copy of the last sample
+    fall = streams.run_samples("s", 1, "fell", rng)
+    fall[-1]["run_end"] = False
+    fall[-1]["fell"] = False
+    fall.append(dict(fall[-1], run_end=True, fell=True))      # marker of a fall in phase 2
+    cancelled = streams.run_samples("s", 2, "regular", rng)[:300]
+    close = dict(trial_id="s", repetition=2, phase=0, pressures=np.zeros(4),
+                 stamp=cancelled[-1]["stamp"] + 0.01, run_end=True, fell=False)
+    ev = feed_all(TrialTracker(), s + fall + cancelled + [close])
+    assert [(e.repetition, e.verdict.stable, e.verdict.fell) for e in ev] == [
+        (0, True, False), (1, False, True), (-1, False, True)]
+    assert ev[-1].runs == 2 and ev[-1].falls == 1
+    assert "lost" not in ev[0].verdict.reason
