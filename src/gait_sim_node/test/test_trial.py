@@ -1,0 +1,198 @@
+"""Trial execution: stability of the initial gait, fall detection, validation, reproducibility."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from gait_sim_node.gait import CPGParams, Gait, cpg_gait, load_motion_file
+from gait_sim_node.model import ALL_JOINTS, WALKING_JOINTS, load_model
+from gait_sim_node.trial import (PHASE_BLEND_IN, PHASE_BLEND_OUT, PHASE_CANDIDATE, PHASE_IDLE,
+                                 NoiseConfig, TrialRunner, TrialTiming, validate_gait)
+
+
+@pytest.fixture(scope="module")
+def runner():
+    return TrialRunner()
+
+
+@pytest.fixture(scope="module")
+def initial_20_cycles(runner):
+    """The initial gait, 20 candidate cycles, on 10 noise seeds (one run each)."""
+    cand = runner.initial_gait.repeat(20)
+    return [runner.run(cand, repetitions=1, seed=s)[0] for s in range(10)]
+
+
+def test_initial_gait_walks_20_cycles_on_10_seeds(runner, initial_20_cycles):
+    spc = runner.initial_gait.samples_per_cycle
+    for o in initial_20_cycles:
+        assert not o.fell, f"seed {o.seed}: {o.fall_reason} at {o.fall_time:.2f} s"
+        assert o.n_cycles == 20
+        assert o.pressures.shape == (20 * spc, 4)
+    # per-cycle progress: torso x at cycle boundaries of the candidate part
+    for o in initial_20_cycles:
+        c0 = _candidate_start(runner, o)
+        x = o.torso[c0:c0 + 20 * spc + 1:spc, 0]
+        assert np.all(np.diff(x) > 0.01), f"seed {o.seed}: per-cycle progress {np.diff(x)}"
+        assert o.forward_distance > 0.5
+
+
+def _candidate_start(runner, outcome):
+    t = runner.timing
+    rate = runner.control_rate
+    spc = runner.initial_gait.samples_per_cycle
+    return (int(round(t.settle * rate)) + int(round(t.ramp_in_cycles * spc))
+            + int(round(t.lead_cycles * spc)) + int(round(t.blend_in_cycles * spc)))
+
+
+def test_initial_gait_has_strong_lateral_swing(initial_20_cycles):
+    """Measured torso swing vs a human's: lateral CoM excursion ~±2.5 cm for a 0.9 m leg,
+    i.e. ~±0.6 cm scaled to the HOAP-2's 0.2 m leg; the initial gait swings > 3x that."""
+    human_scaled = 0.025 * 0.2 / 0.9
+    swings = np.array([o.lateral_swing for o in initial_20_cycles])
+    assert np.all(swings > 3 * human_scaled), swings
+    assert np.all(swings < 0.06)
+
+
+def test_knees_stay_strongly_bent_in_simulation(runner):
+    seen = []
+    kl, kr = ALL_JOINTS.index("lleg_joint_4"), ALL_JOINTS.index("rleg_joint_4")
+
+    def on_sample(s):
+        if s.phase == PHASE_CANDIDATE:
+            seen.append((s.qpos[kl], s.qpos[kr]))
+    runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=3, on_sample=on_sample)
+    knees = np.degrees(np.array(seen))
+    # human knee: ~5 deg at heel strike, ~20 deg mean over the cycle
+    assert knees.min() > 40 and knees.mean() > 55
+
+
+def test_pressures_alternate_between_feet(runner, initial_20_cycles):
+    o = initial_20_cycles[0]
+    P = o.pressures
+    left, right = P[:, 0] + P[:, 1], P[:, 2] + P[:, 3]
+    # single support phases exist on both sides: each foot is sometimes unloaded
+    assert (left < 1.0).mean() > 0.1 and (right < 1.0).mean() > 0.1
+    # and the total load is the body weight on average
+    weight = float(runner.model.body_subtreemass[0]) * 9.81
+    assert (left + right).mean() == pytest.approx(weight, rel=0.1)
+
+
+def test_collapsed_knees_are_detected_as_a_fall():
+    model = load_model()
+    runner = TrialRunner(model=model)
+    for name in ("lleg_joint_4", "rleg_joint_4"):
+        a = model.actuator(name).id
+        model.actuator_gainprm[a, 0] = 0.0      # knee servos without position gain
+        model.actuator_biasprm[a, 1] = 0.0
+        runner._gain0[a] = 0.0
+        runner._bias0[a, 1] = 0.0
+    out = runner.run(runner.initial_gait.repeat(5), repetitions=2, seed=0)
+    assert len(out) == 2
+    for o in out:
+        assert o.fell
+        assert np.isfinite(o.fall_time) and o.fall_time < 3.0
+        assert o.fall_reason
+        assert o.n_cycles == 0 and len(o.pressures) == 0
+
+
+def test_phases_and_outcome_shapes(runner):
+    cand = runner.initial_gait.repeat(5)
+    phases = []
+    out = runner.run(cand, repetitions=1, seed=5, on_sample=lambda s: phases.append(s.phase))[0]
+    ph = np.array(phases)
+    assert list(dict.fromkeys(ph.tolist())) == [PHASE_IDLE, PHASE_BLEND_IN, PHASE_CANDIDATE, PHASE_BLEND_OUT]
+    assert (ph == PHASE_CANDIDATE).sum() == len(cand.times) == len(out.pressures)
+    assert out.torso.shape == (len(ph), 3) and out.torso_times.shape == (len(ph),)
+    assert out.pressure_times.shape == (len(out.pressures),)
+    assert not out.fell and np.isnan(out.fall_time) and out.fall_reason == ""
+
+
+def test_same_seed_same_result_and_noise_differs(runner):
+    cand = runner.initial_gait.repeat(3)
+    a = runner.run(cand, repetitions=2, seed=11)
+    b = runner.run(cand, repetitions=2, seed=11)
+    c = runner.run(cand, repetitions=1, seed=12)
+    for x, y in zip(a, b):
+        assert np.array_equal(x.pressures, y.pressures)
+        assert np.array_equal(x.torso, y.torso)
+        assert x.forward_distance == y.forward_distance
+    assert not np.array_equal(a[0].torso, a[1].torso)       # repetitions are noisy
+    assert not np.array_equal(a[0].torso, c[0].torso)
+
+
+def test_should_stop_returns_completed_runs(runner):
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 5
+    out = runner.run(runner.initial_gait.repeat(5), repetitions=3, seed=0, should_stop=stop)
+    assert out == []
+
+
+def test_targets_respect_velocity_and_range(runner):
+    g = runner.initial_gait.repeat(5)
+    jump = g.positions.copy()
+    k = WALKING_JOINTS.index("lleg_joint_3")
+    jump[len(jump) // 2:, k] -= 0.5          # a step change of 0.5 rad
+    g2 = dataclasses.replace(g, positions=jump)
+    targets, phase, sl = runner.schedule(g2)
+    v = np.abs(np.diff(targets, axis=0)) * runner.control_rate
+    assert v.max() <= 5.0 + 1e-9
+    lim = runner.limits
+    assert np.all(targets >= lim[:, 0] - 1e-12) and np.all(targets <= lim[:, 1] + 1e-12)
+    assert sl.stop - sl.start == len(g.times)
+
+
+# ------------------------------------------------------------------ validation
+def _gait(**kw):
+    g = cpg_gait(CPGParams(), 5)
+    return dataclasses.replace(g, **kw)
+
+
+def test_validate_accepts_initial():
+    validate_gait(load_model(), cpg_gait(CPGParams(), 5), 100.0)
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda g: dict(joint_names=("lleg_joint_9",) + g.joint_names[1:]), "unknown joint name.*lleg_joint_9"),
+    (lambda g: dict(joint_names=("lleg_joint_4",) + g.joint_names[1:]), "duplicate.*lleg_joint_4"),
+    (lambda g: dict(positions=np.where(np.arange(21) == 4, np.nan, g.positions)), "NaN.*lleg_joint_4"),
+    (lambda g: dict(positions=g.positions[:-7], times=g.times[:-7]), "wrong length"),
+    (lambda g: dict(positions=g.positions[:, :20]), "shape"),
+    (lambda g: dict(times=g.times[:-1]), "times has"),
+    (lambda g: dict(positions=g.positions[:5], times=g.times[:5], cycle_period=0.05, n_cycles=1),
+     "too few points"),
+    (lambda g: dict(positions=g.positions + np.where(np.arange(21) == 4, 3.0, 0.0)),
+     "out-of-limit.*lleg_joint_4"),
+    (lambda g: dict(times=g.times * 2, cycle_period=g.cycle_period * 2), "Hz"),
+    (lambda g: dict(n_cycles=0), "n_cycles"),
+])
+def test_validate_rejects(mutate, match):
+    g = cpg_gait(CPGParams(), 5)
+    bad = dataclasses.replace(g, **mutate(g))
+    with pytest.raises(ValueError, match=match):
+        validate_gait(load_model(), bad, 100.0)
+
+
+def test_run_rejects_invalid_candidate(runner):
+    g = cpg_gait(CPGParams(), 5)
+    bad = dataclasses.replace(g, joint_names=("nope",) + g.joint_names[1:])
+    with pytest.raises(ValueError, match="nope"):
+        runner.run(bad, repetitions=1)
+
+
+def test_candidate_with_joint_subset_is_completed_from_initial(runner):
+    g = runner.initial_gait.repeat(2)
+    sub = g.with_joints(WALKING_JOINTS[:13])      # legs + waist only
+    out = runner.run(sub, repetitions=1, seed=2)[0]
+    assert not out.fell
+
+
+def test_motion_file_as_initial_gait(shared_dir):
+    """The real robot's walk is accepted wherever an initial gait is (here: TrialRunner)."""
+    g = load_motion_file(shared_dir / "hoap2" / "webots_walk_part.csv")
+    r = TrialRunner(initial_gait=g, timing=TrialTiming(ramp_in_cycles=0, blend_in_cycles=0))
+    out = r.run(g.repeat(1), repetitions=1, seed=0)[0]
+    assert out.torso.shape[1] == 3
+    assert out.fell or out.n_cycles == 1
