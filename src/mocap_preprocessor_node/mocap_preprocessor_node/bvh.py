@@ -260,8 +260,9 @@ def forward_kinematics(parsed: dict, data: np.ndarray):
 
 def is_artificial_tpose(parsed: dict) -> bool:
     """True when frame 0 looks like an added calibration pose (the CMU/cgspeed conversion's
-    signature): every rotation value of frame 0 is a whole number of degrees and some rotation
-    channel jumps by more than 5° to frame 1. Needs at least two frames."""
+    signature): every rotation value of frame 0 is a whole number of degrees while frame 1 has
+    fractional (captured) values, and some rotation channel jumps by more than 5° from frame 0
+    to frame 1. Needs at least two frames."""
     data = parsed["data"]
     if data.shape[0] < 2:
         return False
@@ -273,7 +274,8 @@ def is_artificial_tpose(parsed: dict) -> bool:
                 rot_cols.append(c)
             c += 1
     r0, r1 = data[0, rot_cols], data[1, rot_cols]
-    return bool(np.all(r0 == np.round(r0)) and np.max(np.abs(r0 - r1)) > 5.0)
+    return bool(np.all(r0 == np.round(r0)) and not np.all(r1 == np.round(r1))
+                and np.max(np.abs(r0 - r1)) > 5.0)
 
 
 def load_bvh(path, drop_tpose="auto") -> Motion:

@@ -26,25 +26,32 @@ class FewerCyclesWarning(UserWarning):
 
 # ---------------------------------------------------------------- noise: isolated spikes
 def despike(angles: np.ndarray, window: int = 7, n_sigma: float = 4.0) -> np.ndarray:
-    """Hampel filter: replace samples further than ``n_sigma`` robust standard deviations from
-    the running median (``window`` samples, odd) by that median.
+    """Hampel-type filter: replace samples far from the running median by that median.
 
-    angles : (N, J) rad -> (N, J) rad. Our choice, not the paper's: the CMU recordings have
-    single-frame capture spikes (toe/foot channels, README "Oddities") that DTW would otherwise
-    treat as motion.
+    angles : (N, J) rad -> (N, J) rad; window : odd number of samples (up to window//2
+    consecutive bad frames are removed). A sample is bad when its distance to the running
+    median exceeds the largest of n_sigma robust standard deviations of that distance (whole
+    signal), 0.5°, and three times the local median frame-to-frame change (so a fast but
+    smooth movement, whose running median lags by about one frame's change, is never touched).
+    Our choice, not the paper's: the CMU recordings have single-frame capture spikes
+    (toe/foot channels, README "Oddities") that DTW would otherwise treat as motion.
     """
     a = np.asarray(angles, dtype=float)
-    if a.shape[0] < window:
+    if a.shape[0] < window + 2:
         return a.copy()
     out = a.copy()
+    half = window // 2
     for j in range(a.shape[1]):
-        med = medfilt(a[:, j], window)
-        # Ends of medfilt are zero-padded: keep the raw values there.
-        half = window // 2
-        med[:half], med[-half:] = a[:half, j], a[-half:, j]
-        dev = np.abs(a[:, j] - med)
-        mad = 1.4826 * np.median(dev) + 1e-9
-        bad = dev > n_sigma * max(mad, np.radians(0.5))
+        x = a[:, j]
+        med = medfilt(x, window)
+        # medfilt zero-pads the ends: keep the raw values there.
+        med[:half], med[-half:] = x[:half], x[-half:]
+        dev = np.abs(x - med)
+        step = np.abs(np.diff(x, prepend=x[0]))
+        local_step = medfilt(step, window)
+        tol = np.maximum.reduce([np.full_like(x, n_sigma * 1.4826 * np.median(dev)),
+                                 np.full_like(x, np.radians(0.5)), 3.0 * local_step])
+        bad = dev > tol
         out[bad, j] = med[bad]
     return out
 
@@ -152,11 +159,12 @@ def dtw_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> np.ndar
     """Warping path (P, 2) of index pairs minimising Eq. 1 (sum over joints and matched time
     points of squared differences), via dtaidistance's C multi-dimensional DTW.
 
-    a : (N, J), b : (M, J); window : Sakoe-Chiba band half-width in samples (None = full)."""
+    a : (N, J), b : (M, J); window : Sakoe-Chiba band in samples (None = full), dtaidistance's
+    definition: row i may match columns i - (w-1) - max(0, N-M) ... i + (w-1) + max(0, M-N)."""
     from dtaidistance import dtw_ndim
     kw = {"use_c": True}
     if window is not None:
-        kw["window"] = int(max(window, abs(len(a) - len(b)) + 1))
+        kw["window"] = int(window)
     path = dtw_ndim.warping_path(np.ascontiguousarray(a, dtype=np.double),
                                  np.ascontiguousarray(b, dtype=np.double), **kw)
     return np.asarray(path, dtype=int)
@@ -167,12 +175,14 @@ def dtw_numpy_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> n
     as a cross-check in the tests). a : (N, J), b : (M, J) -> path (P, 2)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     N, M = len(a), len(b)
-    w = max(N, M) if window is None else int(max(window, abs(N - M) + 1))
+    w = max(N, M) + 1 if window is None else int(window)
     cost = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
     D = np.full((N + 1, M + 1), np.inf)
     D[0, 0] = 0.0
     for i in range(1, N + 1):
-        lo, hi = max(1, i - w), min(M, i + w)
+        # the same band as dtaidistance (around both diagonals when the lengths differ)
+        lo = max(1, i - (w - 1) - max(0, N - M))
+        hi = min(M, i + (w - 1) + max(0, M - N))
         for j in range(lo, hi + 1):
             D[i, j] = cost[i - 1, j - 1] + min(D[i - 1, j], D[i, j - 1], D[i - 1, j - 1])
     i, j, path = N, M, [(N - 1, M - 1)]
@@ -209,10 +219,10 @@ def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
     for k, s in enumerate(rs[1:], start=2):
         p = dtw_path(avg, s, window)
         merged = ((k - 1) * avg[p[:, 0]] + s[p[:, 1]]) / k
-        # Back to L samples: position along the path, with the running average's index as the
-        # clock, so the result keeps avg's timing softened toward s.
-        clock = (p[:, 0] + p[:, 1]) / 2.0
-        u, first = np.unique(clock, return_index=True)
+        # Back to L samples on a clock that averages the two time axes with the same weights
+        # as the values, so the result's timing is the mean timing of all sequences so far.
+        clock = ((k - 1) * p[:, 0] + p[:, 1]) / k
+        u = np.unique(clock)
         # average duplicates of the same clock value
         vals = np.vstack([merged[clock == c].mean(axis=0) for c in u])
         grid = np.linspace(u[0], u[-1], L)

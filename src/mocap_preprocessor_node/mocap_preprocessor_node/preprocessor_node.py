@@ -1,0 +1,220 @@
+"""``mocap_preprocessor`` node: /robot_gait in, /human_reference out (both transient-local).
+
+Parameters (validated; a bad value is rejected with a reason and the old value kept):
+  input_files (string[], default empty = the built-in normative reference; blank entries are
+               ignored, so ``[""]`` also means "default")
+  format      (string: auto | bvh | mvnx, default auto = by file extension)
+  cycles      (int >= 1, default 5: K gait cycles per sequence)
+  allow_fewer_cycles (bool, default true: shorter recordings use fewer cycles, with a warning)
+  averaging   (string: tree | dba, default tree = the paper's DTW averaging)
+  shoulder_frame (string: neck | chest, default neck, see retarget.py)
+  knee_joint  (string, default lleg_joint_4: segmentation and peak-matching knee)
+
+On every new /robot_gait (a different trajectory than the last one processed) and after every
+accepted parameter change, the pipeline runs and /human_reference is published with the robot
+gait's joint names, number of points and time_from_start. Bad input is logged (the message
+names file, frame and step); nothing is published for it and the node stays up.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import (IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from . import pipeline
+from .errors import MocapError
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST)
+_CHOICES = {"format": ("auto", "bvh", "mvnx"), "averaging": ("tree", "dba"),
+            "shoulder_frame": ("neck", "chest")}
+
+
+def trajectory_to_arrays(msg: JointTrajectory):
+    """(joint_names tuple, times (T,) s, positions (T, J) rad) of a JointTrajectory.
+    Raises MocapError (step 'robot_gait') for empty or ragged trajectories."""
+    names = tuple(msg.joint_names)
+    if not names or not msg.points:
+        raise MocapError("empty trajectory (no joints or no points)", file="<robot gait>",
+                         step="robot_gait")
+    J = len(names)
+    times = np.empty(len(msg.points))
+    pos = np.empty((len(msg.points), J))
+    for k, p in enumerate(msg.points):
+        if len(p.positions) != J:
+            raise MocapError(f"point has {len(p.positions)} positions for {J} joints",
+                             file="<robot gait>", frame=k, step="robot_gait")
+        times[k] = p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+        pos[k] = p.positions
+    return names, times, pos
+
+
+def reference_to_trajectory(ref, template: JointTrajectory) -> JointTrajectory:
+    """JointTrajectory of a Reference with the template's joint names, frame_id and
+    time_from_start values (so the two line up point for point)."""
+    out = JointTrajectory()
+    out.header.frame_id = template.header.frame_id
+    out.joint_names = list(ref.joint_names)
+    for k, tp in enumerate(template.points):
+        pt = JointTrajectoryPoint()
+        pt.positions = [float(v) for v in ref.positions[k]]
+        pt.time_from_start = Duration(sec=tp.time_from_start.sec, nanosec=tp.time_from_start.nanosec)
+        out.points.append(pt)
+    return out
+
+
+class PreprocessorNode(Node):
+    """Publishes the preprocessed human gait for the robot gait it receives."""
+
+    def __init__(self, **kwargs):
+        super().__init__("mocap_preprocessor", **kwargs)
+        self.declare_parameter("input_files", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="BVH / MVNX recordings; empty = built-in normative human gait"))
+        self.declare_parameter("format", "auto", ParameterDescriptor(
+            description="auto (by extension) | bvh | mvnx", additional_constraints="auto, bvh, mvnx"))
+        self.declare_parameter("cycles", 5, ParameterDescriptor(
+            description="gait cycles K per sequence",
+            integer_range=[IntegerRange(from_value=1, to_value=50, step=1)]))
+        self.declare_parameter("allow_fewer_cycles", True, ParameterDescriptor(
+            description="use fewer cycles (with a warning) when a recording is too short"))
+        self.declare_parameter("averaging", "tree", ParameterDescriptor(
+            description="tree (paper: tree-like DTW averaging) | dba (DTW barycenter averaging)"))
+        self.declare_parameter("shoulder_frame", "neck", ParameterDescriptor(
+            description="frame for the shoulder approximation: neck (METHOD.md) | chest"))
+        self.declare_parameter("knee_joint", "lleg_joint_4", ParameterDescriptor(
+            description="robot knee used for segmentation and peak matching"))
+        bad = self._validate([self.get_parameter(n) for n in
+                              ("format", "cycles", "averaging", "shoulder_frame", "knee_joint")])
+        if bad:
+            raise ValueError(f"mocap_preprocessor: invalid parameter: {bad}")
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+        self._pub = self.create_publisher(JointTrajectory, "/human_reference", LATCHED_QOS)
+        self.create_subscription(JointTrajectory, "/robot_gait", self._on_robot_gait, LATCHED_QOS)
+        self._robot_msg: JointTrajectory | None = None
+        self._robot_key = None
+        self._cache_key = None
+        self._cache = None
+        self.last_error: str | None = None
+        self.last_reference = None
+        self.publish_count = 0
+        self.get_logger().info(f"waiting for /robot_gait; input: {self._describe_input()}")
+
+    # ------------------------------------------------------------------ parameters
+    def _validate(self, params) -> str:
+        for p in params:
+            if p.name in _CHOICES and p.value not in _CHOICES[p.name]:
+                return f"{p.name}={p.value!r} (one of {', '.join(_CHOICES[p.name])})"
+            if p.name == "cycles" and (not isinstance(p.value, int) or p.value < 1):
+                return f"cycles={p.value!r} (an integer >= 1)"
+            if p.name == "knee_joint" and not str(p.value).endswith("leg_joint_4"):
+                return f"knee_joint={p.value!r} (lleg_joint_4 or rleg_joint_4)"
+            if p.name == "input_files" and p.value is not None and \
+                    any(not isinstance(v, str) for v in p.value):
+                return "input_files must be strings"
+        return ""
+
+    def _on_set_parameters(self, params):
+        reason = self._validate(params)
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _after_set_parameters(self, params):
+        if self._robot_msg is not None:
+            self._process(force=True)
+
+    def _input_files(self) -> list:
+        v = self.get_parameter("input_files").value
+        return [f for f in (v or []) if f.strip()]
+
+    def _describe_input(self) -> str:
+        files = self._input_files()
+        return ", ".join(files) if files else "built-in normative human gait"
+
+    # ------------------------------------------------------------------ pipeline
+    def _on_robot_gait(self, msg: JointTrajectory):
+        self._robot_msg = msg
+        self._process(force=False)
+
+    def _process(self, force: bool):
+        msg = self._robot_msg
+        try:
+            names, times, positions = trajectory_to_arrays(msg)
+            key = (names, times.tobytes(), positions.tobytes())
+            if not force and key == self._robot_key:
+                return  # the same gait again (e.g. a re-announced latched message)
+            self._robot_key = key
+            ref = self.compute(names, times, positions)
+        except MocapError as exc:
+            self.last_error = str(exc)
+            self.get_logger().error(f"no /human_reference published: {exc}")
+            return
+        except Exception as exc:  # a bug must not take the graph down; say what happened
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            self.get_logger().error(f"no /human_reference published (internal error): {self.last_error}")
+            return
+        for note in ref.warnings:
+            self.get_logger().warning(note)
+        out = reference_to_trajectory(ref, msg)
+        out.header.stamp = self.get_clock().now().to_msg()
+        self._pub.publish(out)
+        self.last_reference = ref
+        self.last_error = None
+        self.publish_count += 1
+        self.get_logger().info(f"published /human_reference: {len(out.points)} points x "
+                               f"{len(out.joint_names)} joints, K = {ref.n_cycles} "
+                               f"({self._describe_input()})")
+
+    def compute(self, names, times, positions):
+        """The Reference for a robot gait with the current parameters. Import and
+        retargeting results are cached, so a new robot gait only reruns steps 2-6."""
+        import warnings as _w
+        files = self._input_files()
+        fmt = self.get_parameter("format").value
+        shoulder = self.get_parameter("shoulder_frame").value
+        opts = dict(allow_fewer=bool(self.get_parameter("allow_fewer_cycles").value),
+                    average=self.get_parameter("averaging").value,
+                    knee_joint=self.get_parameter("knee_joint").value)
+        K = int(self.get_parameter("cycles").value)
+        joints = tuple(j for j in names if j in pipeline.RETARGET_TABLE)
+        with _w.catch_warnings():
+            _w.simplefilter("ignore")  # notes come back in Reference.warnings and are logged
+            if not files:
+                return pipeline.default_reference(names, times, positions, cycles=K, **opts)
+            key = (tuple(files), fmt, shoulder, joints)
+            if key != self._cache_key:
+                recs = [pipeline.load_angles(f, fmt, joints, None, shoulder) for f in files]
+                self._cache_key, self._cache = key, recs
+            return pipeline.preprocess_angles(self._cache, names, times, positions, cycles=K, **opts)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PreprocessorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
