@@ -103,6 +103,18 @@ def pressure_indices(model: mujoco.MjModel) -> np.ndarray:
     return np.asarray([sensor_slice(model, n).start for n in PRESSURE_SENSORS], dtype=int)
 
 
+def fall_sensor_slice(model: mujoco.MjModel) -> slice | None:
+    """Slice of ``data.sensordata`` holding the scene's ``fall_*`` contact sensors (one per non-foot
+    body, value > 0 while it touches the floor); None if the model has none (e.g. ROBOT_XML)."""
+    adr = sorted(int(model.sensor_adr[i]) for i in range(model.nsensor)
+                 if model.sensor(i).name.startswith("fall_"))
+    if not adr:
+        return None
+    if adr != list(range(adr[0], adr[0] + len(adr))):
+        raise ValueError("fall_* sensors are not contiguous in sensordata")
+    return slice(adr[0], adr[-1] + 1)
+
+
 def foot_geom_mask(model: mujoco.MjModel) -> np.ndarray:
     """Bool (ngeom,): True for geoms on foot/sole bodies and for the floor (contacts allowed)."""
     mask = np.zeros(model.ngeom, dtype=bool)

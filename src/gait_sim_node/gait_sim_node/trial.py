@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from .gait import Gait, cpg_gait, CPGParams
-from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, foot_geom_mask,
+from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice, foot_geom_mask,
                     joint_limits, load_model, pressure_indices, qpos_indices)
 
 PHASE_IDLE, PHASE_BLEND_IN, PHASE_CANDIDATE, PHASE_BLEND_OUT = 0, 1, 2, 3
@@ -248,6 +248,10 @@ class TrialRunner:
         self.ctrl_hi = np.where(m.actuator_ctrllimited[self.act].astype(bool),
                                 m.actuator_ctrlrange[self.act, 1], np.inf)
         self.foot_mask = foot_geom_mask(m)
+        self.fall_sensors = fall_sensor_slice(m)
+        # sensor ids in sensordata order (for naming the body in the fall reason)
+        self._fall_sensor_ids = sorted((i for i in range(m.nsensor) if m.sensor(i).name.startswith("fall_")),
+                                       key=lambda i: int(m.sensor_adr[i]))
         self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.root_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chest")
         # nominal values restored before every run (noise modifies them in place)
@@ -457,6 +461,10 @@ class TrialRunner:
         z_min = self.fall.min_height_ratio * self.standing_height
         cos_tilt = math.cos(self.fall.max_tilt)
         check_contact = self.fall.nonfoot_contact
+        fs = self.fall_sensors
+        f0, f1 = (fs.start, fs.stop) if fs is not None else (0, 0)
+        use_sensors = check_contact and fs is not None
+        py_contact = check_contact and fs is None
         foot_mask = self.foot_mask
         fell, fall_time, reason = False, float("nan"), ""
         n_done = N
@@ -472,12 +480,18 @@ class TrialRunner:
             # --- fall detection (cheap scalar tests first)
             z = qpos[2]
             qx, qy = qpos[4], qpos[5]
+            up_z = 1.0 - 2.0 * (qx * qx + qy * qy)     # z-component of the chest's up axis
             if z < z_min:
                 fell, reason = True, f"torso height {z:.3f} m below {z_min:.3f} m"
-            elif 1.0 - 2.0 * (qx * qx + qy * qy) < cos_tilt:
-                tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
+            elif up_z < cos_tilt:
+                tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
                 fell, reason = True, f"torso tilt {tilt:.1f} deg"
-            elif check_contact and d.ncon:
+            elif use_sensors:
+                if sensordata[f0:f1].any():
+                    k = int(np.argmax(sensordata[f0:f1] > 0))
+                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, self._fall_sensor_ids[k])
+                    fell, reason = True, f"non-foot body '{name[5:]}' touched the floor"
+            elif py_contact and d.ncon:
                 geom = d.contact.geom
                 bad = ~(foot_mask[geom[:, 0]] & foot_mask[geom[:, 1]])
                 if bad.any():

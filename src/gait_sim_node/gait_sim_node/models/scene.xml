@@ -26,4 +26,25 @@
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1" conaffinity="3"
           condim="3" friction="1.0 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
   </worldbody>
+
+  <!-- Fall sensors: 1 while a non-foot body (every body with a collision geom except feet and
+       soles) touches the floor, else 0. Evaluated in C at every physics step, so the trial loop's
+       fall test is one slice check (gait_sim_node.model.fall_sensor_slice). -->
+  <sensor>
+    <contact name="fall_chest" body1="chest" geom2="floor" data="found" num="1"/>
+    <contact name="fall_pelvis" body1="pelvis" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_thigh" body1="l_thigh" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_shank" body1="l_shank" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_thigh" body1="r_thigh" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_shank" body1="r_shank" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_shoulder_roll" body1="l_shoulder_roll" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_upper_arm" body1="l_upper_arm" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_forearm" body1="l_forearm" geom2="floor" data="found" num="1"/>
+    <contact name="fall_l_hand" body1="l_hand" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_shoulder_roll" body1="r_shoulder_roll" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_upper_arm" body1="r_upper_arm" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_forearm" body1="r_forearm" geom2="floor" data="found" num="1"/>
+    <contact name="fall_r_hand" body1="r_hand" geom2="floor" data="found" num="1"/>
+    <contact name="fall_head" body1="head" geom2="floor" data="found" num="1"/>
+  </sensor>
 </mujoco>
