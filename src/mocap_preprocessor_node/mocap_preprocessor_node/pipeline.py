@@ -155,8 +155,11 @@ def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_po
         segs = pp.segment_cycles(a, peaks, K)
         segments += segs
         rates += [rec.frame_rate] * len(segs)
-    # Step 3: DTW averaging (tree-like or DBA).
-    averaged = pp.dtw_average(segments, method=average) if len(segments) > 1 else segments[0]
+    # Step 3: DTW averaging (tree-like or DBA) onto a length that is a multiple of 2K, so
+    # that a cycle and half a cycle are whole numbers of samples (exact Eq. 2 cycles and
+    # exact half-cycle shifts in step 4).
+    L = 2 * K * max(1, int(round(np.median([len(s) for s in segments]) / (2 * K))))
+    averaged = pp.dtw_average(segments, method=average, length=L)
     # The averaged sequence's sample rate: its length spans K cycles of the median length.
     seq_rate = float(np.median(rates))
     # Step 4: symmetry; step 5: Eq. 2.

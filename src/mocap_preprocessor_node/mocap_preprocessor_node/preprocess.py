@@ -194,10 +194,10 @@ def dtw_numpy_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> n
 
 
 def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
-                max_iter: int = 10) -> np.ndarray:
+                max_iter: int = 10, length: int | None = None) -> np.ndarray:
     """Average several K-cycle sequences with DTW (METHOD.md step 3).
 
-    seqs : list of (N_i, J) rad. Returns (L, J) rad with L = median N_i.
+    seqs : list of (N_i, J) rad. Returns (L, J) rad with L = ``length`` or the median N_i.
     ``tree`` (the paper's): the running result is matched with each further sequence and the
     two are averaged point by point along the path; the running result is weighted by the
     number of sequences already in it, so every recording counts equally (our choice: the paper
@@ -212,8 +212,10 @@ def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
     J = seqs[0].shape[1]
     if any(s.shape[1] != J for s in seqs):
         raise MocapError("sequences to average have different joint counts", step="dtw")
-    L = int(np.median([len(s) for s in seqs]))
+    L = int(length) if length else int(np.median([len(s) for s in seqs]))
     rs = [resample(s, L) for s in seqs]
+    if len(rs) == 1:
+        return rs[0]
     window = max(2, int(round(window_frac * L)))
     avg = rs[0]
     for k, s in enumerate(rs[1:], start=2):
@@ -258,8 +260,10 @@ def symmetrize(seq: np.ndarray, joint_names, n_cycles: int) -> np.ndarray:
     with half a cycle h = N / (2K) samples and mirror sign m (−1 for roll/yaw joints whose
     axes are x or z, +1 for pitch joints, see ``retarget.mirror_sign``):
         L'(t) = (L(t) + m R(t + h)) / 2,   R'(t) = (R(t) + m L(t − h)) / 2,
-    so that afterwards R'(t) = m L'(t − h) exactly: the right side does what the left did half
-    a cycle earlier, mirrored. Unpaired joints (waist) are unchanged. Returns (N, J).
+    so that afterwards R'(t) = m L'(t − h): the right side does what the left did half a cycle
+    earlier, mirrored -- exactly when h is a whole number of samples (N a multiple of 2K, as
+    the pipeline arranges), else up to the linear interpolation. Unpaired joints (waist) are
+    unchanged. Returns (N, J).
     """
     seq = np.asarray(seq, float)
     out = seq.copy()
