@@ -86,10 +86,14 @@ def test_averaged_and_regularised_curves_are_smooth_and_periodic(ref):
         steps = np.abs(np.diff(np.r_[reg[:, c], reg[0, c]]))
         assert steps[-1] <= 1.5 * np.percentile(steps, 99), j
         # smooth: velocities within the physiological range (< 600°/s, i.e. 5° per 1/120 s
-        # sample; the swing knee reaches ~350-450°/s) and a small second difference (no
-        # frame-to-frame jitter)
+        # sample; the swing knee reaches ~350-450°/s), accelerations below ~22000°/s²
+        # (1.5° per sample²; swing reversal of the knee is ~10000-15000°/s²), and almost no
+        # power above 8 Hz (gait kinematics lie below ~6 Hz)
         assert steps.max() < 5.0, j
-        assert np.abs(np.diff(reg[:, c], 2)).max() < 0.6, j
+        assert np.abs(np.diff(reg[:, c], 2)).max() < 1.5, j
+        P = np.abs(np.fft.rfft(reg[:, c] - reg[:, c].mean())) ** 2
+        f = np.fft.rfftfreq(N, 1.0 / tr["rate"])
+        assert P[f > 8.0].sum() < 0.005 * P.sum(), j
 
 
 def test_left_and_right_are_symmetric_after_the_symmetry_step(ref):
