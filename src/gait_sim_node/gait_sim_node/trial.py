@@ -8,8 +8,8 @@ One run (repetition), our schedule after Wehner & Bennewitz (2011), all at ``con
                      initial gait into the candidate (``blend_in_cycles``); both are phase aligned
                      (each starts its cycle at phase 0), so the blend is between matching postures
   phase 2 candidate  the candidate's cycles, sample by sample (pressures are recorded here only)
-  phase 3 blend out  blend back from the candidate (its first cycle, continued periodically) into the
-                     initial gait (``blend_out_cycles``), ramp its amplitude down to standing
+  phase 3 blend out  blend back from the candidate (its last cycle, continued periodically) into the
+                     initial gait's last cycle (``blend_out_cycles``), ramp its amplitude down to standing
                      (``ramp_out_cycles``) and stand still (``final_settle``)
 
 Blending weights follow w(s) = (1 - cos(pi s)) / 2, s in [0, 1] (zero slope at both ends).
@@ -356,11 +356,13 @@ class TrialRunner:
         segs.append(pre); phases.append(np.full(n_pre, PHASE_BLEND_IN))
         # candidate
         segs.append(C); phases.append(np.full(NC, PHASE_CANDIDATE))
-        # blend out: candidate (first cycle, continued periodically) -> initial gait -> standing
+        # blend out: candidate -> initial gait -> standing. Both continue periodically with their
+        # LAST cycle (a recorded walk's first cycle is a start-up transient, its last cycle is
+        # the steady state that the motion actually ends in).
         n_post = n_bout + n_rout
         k = np.arange(n_post)
-        gk = G[(n_pre + NC + k) % NG] if spcG == spcC else G[k % NG]
-        ck = C[k % spcC]
+        gk = G[NG - spcG + (k % spcG)]
+        ck = C[NC - spcC + (k % spcC)]
         w = _smooth((k + 1) / max(n_bout, 1))[:, None] if n_bout else np.ones((n_post, 1))
         walk = (1 - w) * ck + w * gk
         e = 1.0 - _smooth((k - n_bout + 1) / max(n_rout, 1)) if n_rout else np.ones(n_post)

@@ -189,10 +189,12 @@ def test_candidate_with_joint_subset_is_completed_from_initial(runner):
     assert not out.fell
 
 
-def test_motion_file_as_initial_gait(shared_dir):
-    """The real robot's walk is accepted wherever an initial gait is (here: TrialRunner)."""
-    g = load_motion_file(shared_dir / "hoap2" / "webots_walk_part.csv")
-    r = TrialRunner(initial_gait=g, timing=TrialTiming(ramp_in_cycles=0, blend_in_cycles=0))
-    out = r.run(g.repeat(1), repetitions=1, seed=0)[0]
-    assert out.torso.shape[1] == 3
-    assert out.fell or out.n_cycles == 1
+def test_real_webots_walk_walks_in_the_model(shared_dir):
+    """Fidelity check (gait_sim_node.fidelity): the real robot's walk, accepted as the initial
+    gait and played from its own first line at 0.9x speed, walks all five of its cycles without
+    falling and covers ground at roughly its Webots pace (~0.2 m per 2.5 s cycle)."""
+    from gait_sim_node.fidelity import evaluate
+    r = evaluate(shared_dir / "hoap2" / "webots_walk_part.csv", seeds=3, playback_speed=0.9)
+    assert r["walk_falls"] == 0, r
+    assert 0.04 < r["speed"] < 0.1, r
+    assert r["swing"] > 0.03, r             # the real walk sways strongly too
