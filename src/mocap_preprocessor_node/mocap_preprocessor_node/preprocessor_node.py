@@ -24,6 +24,7 @@ import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import (IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -134,7 +135,10 @@ class PreprocessorNode(Node):
             self._process(force=True)
 
     def _input_files(self) -> list:
-        v = self.get_parameter("input_files").value
+        try:
+            v = self.get_parameter("input_files").value
+        except ParameterUninitializedException:  # declared typed, no value given = default
+            v = []
         return [f for f in (v or []) if f.strip()]
 
     def _describe_input(self) -> str:
