@@ -216,7 +216,9 @@ def _smooth(s: np.ndarray) -> np.ndarray:
 class TrialRunner:
     """Executes candidate gaits on one MuJoCo model (one ``MjData``; not thread-safe).
 
-    model: compiled scene (default ``load_model()``); initial_gait: the robot's stable initial
+    model: compiled scene (default ``load_model()``); its servo gains and floor friction at
+    construction are the nominal values the per-run noise perturbs (and restores after ``run``).
+    initial_gait: the robot's stable initial
     gait (default ``cpg_gait()`` at ``control_rate``), which every run walks into first and
     returns to; noise: ``NoiseConfig``; control_rate: Hz, the rate of gait samples and of the
     controller (must divide into whole physics steps).
@@ -398,9 +400,7 @@ class TrialRunner:
     def _reset(self, rng: Optional[np.random.Generator]) -> None:
         m, d = self.model, self.data
         nz = self.noise
-        m.geom_friction[self.floor_geom] = self._friction0
-        m.actuator_gainprm[:, 0] = self._gain0
-        m.actuator_biasprm[:, :3] = self._bias0
+        self._restore_nominal()
         mujoco.mj_resetData(m, d)
         q = self.standing.copy()
         yaw, drop = 0.0, 0.0
@@ -434,13 +434,23 @@ class TrialRunner:
         """
         validate_gait(self.model, candidate, self.control_rate)
         outcomes = []
-        for rep in range(int(repetitions)):
-            rng = np.random.default_rng([int(seed), rep])
-            out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop)
-            if out is None:
-                break
-            outcomes.append(out)
+        try:
+            for rep in range(int(repetitions)):
+                rng = np.random.default_rng([int(seed), rep])
+                out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop)
+                if out is None:
+                    break
+                outcomes.append(out)
+        finally:
+            self._restore_nominal()
         return outcomes
+
+    def _restore_nominal(self) -> None:
+        """Undo the per-run noise on the model (floor friction, servo gains)."""
+        m = self.model
+        m.geom_friction[self.floor_geom] = self._friction0
+        m.actuator_gainprm[:, 0] = self._gain0
+        m.actuator_biasprm[:, :3] = self._bias0
 
     def _run_once(self, candidate: Gait, rng, rep: int, seed: int, on_sample, should_stop
                   ) -> Optional[RunOutcome]:

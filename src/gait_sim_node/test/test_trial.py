@@ -79,13 +79,11 @@ def test_pressures_alternate_between_feet(runner, initial_20_cycles):
 
 def test_collapsed_knees_are_detected_as_a_fall():
     model = load_model()
-    runner = TrialRunner(model=model)
     for name in ("lleg_joint_4", "rleg_joint_4"):
         a = model.actuator(name).id
         model.actuator_gainprm[a, 0] = 0.0      # knee servos without position gain
         model.actuator_biasprm[a, 1] = 0.0
-        runner._gain0[a] = 0.0
-        runner._bias0[a, 1] = 0.0
+    runner = TrialRunner(model=model)
     out = runner.run(runner.initial_gait.repeat(5), repetitions=2, seed=0)
     assert len(out) == 2
     for o in out:
@@ -198,3 +196,20 @@ def test_real_webots_walk_walks_in_the_model(shared_dir):
     assert r["walk_falls"] == 0, r
     assert 0.04 < r["speed"] < 0.1, r
     assert r["swing"] > 0.03, r             # the real walk sways strongly too
+
+
+def test_noise_perturbs_model_only_during_a_run(runner):
+    m = runner.model
+    fric = m.geom_friction.copy()
+    gain = m.actuator_gainprm.copy()
+    seen = {}
+
+    def on_sample(s):
+        if not seen:
+            seen["fric"] = m.geom_friction[m.geom("floor").id, 0]
+            seen["gain"] = m.actuator_gainprm[:, 0].copy()
+    runner.run(runner.initial_gait, repetitions=1, seed=7, on_sample=on_sample)
+    assert seen["fric"] != fric[m.geom("floor").id, 0]           # friction noise applied ...
+    assert not np.array_equal(seen["gain"], gain[:, 0])            # ... and servo-gain noise
+    assert np.array_equal(m.geom_friction, fric)                   # restored afterwards
+    assert np.array_equal(m.actuator_gainprm, gain)

@@ -159,6 +159,7 @@
                       <inertial pos="0 0 0" mass="0.02" diaginertia="0.000007 0.000015 0.000021"/>
                       <geom class="sole" name="l_sole_front" type="capsule" size="0.004 0.027" pos="0.043 0 -0.0035" zaxis="0 1 0"/>
                       <geom class="sole" name="l_sole_back" type="capsule" size="0.004 0.027" pos="-0.043 0 -0.0035" zaxis="0 1 0"/>
+                      <geom class="visual_dark" type="box" size="0.047 0.031 0.0075"/>
                       <!-- Touch-sensor volumes: front and back halves of the plate's bottom layer
                            (contact points lie there), split at x = 0 so no contact is counted twice. -->
                       <site name="l_sole_front" type="box" size="0.024 0.033 0.004" pos="0.024 0 -0.0075"/>
@@ -208,6 +209,7 @@
                       <inertial pos="0 0 0" mass="0.02" diaginertia="0.000007 0.000015 0.000021"/>
                       <geom class="sole" name="r_sole_front" type="capsule" size="0.004 0.027" pos="0.043 0 -0.0035" zaxis="0 1 0"/>
                       <geom class="sole" name="r_sole_back" type="capsule" size="0.004 0.027" pos="-0.043 0 -0.0035" zaxis="0 1 0"/>
+                      <geom class="visual_dark" type="box" size="0.047 0.031 0.0075"/>
                       <site name="r_sole_front" type="box" size="0.024 0.033 0.004" pos="0.024 0 -0.0075"/>
                       <site name="r_sole_back" type="box" size="0.024 0.033 0.004" pos="-0.024 0 -0.0075"/>
                     </body>
