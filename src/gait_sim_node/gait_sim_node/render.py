@@ -229,7 +229,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if res.fell:
         print(f"render: note: the robot fell ({res.fall_reason}); the pictures show it", file=sys.stderr)
     for path in res.paths():
-        print(path)
+        print(pathlib.Path(path).resolve())
     return 0
 
 

@@ -230,27 +230,86 @@ def _run_seed(base: int, n: int) -> int:
 # the node
 # ------------------------------------------------------------------------------------------
 
-class _Publisher:
-    """Per-sample publishing of one trial, with preallocated, reused messages.
+class _CdrTemplate:
+    """A message serialized once (CDR bytes) with writable numpy views on chosen fields, so a
+    per-sample publish is: write a few numbers into the buffer, ``publish(bytes(buffer))``.
 
-    The three float64[] fields of the JointState are array.array buffers with numpy views on
-    them, filled in place: no per-sample list or message construction (publish copies the
-    message into the middleware synchronously, so reuse is safe).
+    ``fields`` maps a name to (sentinel values (n,), numpy dtype) already set in ``msg``: the
+    sentinel bytes are searched in the serialization to find each field's offset. The template
+    verifies itself by deserializing a patched copy; ``ValueError`` if the layout is not as
+    expected (the caller then publishes message objects instead).
+    """
+
+    def __init__(self, msg, fields: dict):
+        from rclpy.serialization import serialize_message
+        self.msg_type = type(msg)
+        self.buf = bytearray(serialize_message(msg))
+        self.views = {}
+        self.offsets = {}
+        for name, (values, dtype) in fields.items():
+            raw = np.asarray(values, dtype=dtype).tobytes()
+            off = self.buf.find(raw)
+            if off < 0 or self.buf.find(raw, off + 1) >= 0:
+                raise ValueError(f"cannot locate field {name} in the serialized message")
+            self.offsets[name] = off
+            self.views[name] = np.frombuffer(self.buf, dtype=dtype, count=len(values), offset=off)
+
+    def stamp_view(self) -> np.ndarray:
+        """(2,) uint32 view on [sec, nanosec] (adjacent in CDR; sec >= 0 for sim time)."""
+        off = self.offsets["sec"]
+        if self.offsets["nanosec"] != off + 4:
+            raise ValueError("stamp fields are not adjacent")
+        return np.frombuffer(self.buf, dtype="<u4", count=2, offset=off)
+
+    def payload(self) -> bytes:
+        return bytes(self.buf)
+
+    def decode(self):
+        from rclpy.serialization import deserialize_message
+        return deserialize_message(self.payload(), self.msg_type)
+
+
+def _sentinels(n: int, k: int) -> np.ndarray:
+    """n distinct float64 sentinel values (k-th family), unlikely to occur in a message."""
+    return 1.0e200 * (k + 1) + 1.0e185 * np.arange(1, n + 1)
+
+
+class _Publisher:
+    """Per-sample publishing of one trial, built to cost the simulation as little as possible.
+
+    The per-sample JointState and FootPressure are serialized ONCE into CDR templates (the
+    FootPressure per trial, as its trial_id fixes the layout); a sample only writes the stamp,
+    the 3 x 25 joint values, phase and forces into the bytes and publishes them raw — no message
+    object conversion (~80 us per publish otherwise). If the template cannot be verified on this
+    RMW, message objects with reused array buffers are published instead.
     """
 
     def __init__(self, node: "SimNode", joint_names):
         self.node = node
-        n = len(joint_names)
+        self.names = list(joint_names)
+        n = len(self.names)
+        self.js_tpl = None
+        try:
+            self.js_tpl = self._joint_state_template(n)
+        except (ValueError, AssertionError) as exc:
+            node.get_logger().warn(f"publishing JointState objects (no CDR template: {exc})")
+        # fallback / marker messages
         self.js = JointState()
-        self.js.name = list(joint_names)
+        self.js.name = list(self.names)
         self.js.position, self.js.velocity, self.js.effort = (array.array("d", bytes(8 * n)) for _ in range(3))
         # the setters may copy (they do when field checks are off): take the message's own buffers
-        self._pos, self._vel, self._eff = self.js.position, self.js.velocity, self.js.effort
-        assert isinstance(self._pos, array.array) and self._pos is not self._vel
-        self._pos_np = np.frombuffer(self._pos, dtype=float)
-        self._vel_np = np.frombuffer(self._vel, dtype=float)
-        self._eff_np = np.frombuffer(self._eff, dtype=float)
+        self._pos_np = np.frombuffer(self.js.position, dtype=float)
+        self._vel_np = np.frombuffer(self.js.velocity, dtype=float)
+        self._eff_np = np.frombuffer(self.js.effort, dtype=float)
         self.fp = FootPressure()
+        self.fp_tpl = None
+        self._fp_views = None
+        self._js_views = None
+        if self.js_tpl is not None:
+            v = self.js_tpl.views
+            self._js_views = (self.js_tpl.stamp_view(), v["position"], v["velocity"], v["effort"])
+        self._js_publish = node._js_pub.publish
+        self._fp_publish = node._fp_pub.publish
         # per trial / per run state
         self.every = 1
         self.trial_id = ""
@@ -262,6 +321,47 @@ class _Publisher:
         self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
         self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
 
+    # -------------------------------------------------------------- templates
+    def _joint_state_template(self, n: int) -> _CdrTemplate:
+        m = JointState()
+        m.name = list(self.names)
+        m.header.stamp.sec, m.header.stamp.nanosec = 0x1A2B3C4D, 0x2B3C4D5E
+        pos, vel, eff = _sentinels(n, 0), _sentinels(n, 1), _sentinels(n, 2)
+        m.position, m.velocity, m.effort = pos.tolist(), vel.tolist(), eff.tolist()
+        tpl = _CdrTemplate(m, {"sec": ([0x1A2B3C4D], "<i4"), "nanosec": ([0x2B3C4D5E], "<u4"),
+                               "position": (pos, "<f8"), "velocity": (vel, "<f8"), "effort": (eff, "<f8")})
+        # self-test: patch and decode
+        q = np.linspace(-1.0, 1.0, n)
+        tpl.views["position"][:] = q
+        tpl.views["velocity"][:] = 2 * q
+        tpl.views["effort"][:] = 3 * q
+        tpl.views["sec"][0], tpl.views["nanosec"][0] = 12, 345
+        back = tpl.decode()
+        assert list(back.name) == self.names and back.header.stamp.sec == 12 and back.header.stamp.nanosec == 345
+        assert np.array_equal(back.position, q) and np.array_equal(back.effort, 3 * q)
+        return tpl
+
+    def _foot_pressure_template(self, trial_id: str) -> _CdrTemplate:
+        m = FootPressure(trial_id=trial_id, repetition=0x3C4D5E6F, phase=0, run_end=False, fell=False)
+        m.header.stamp.sec, m.header.stamp.nanosec = 0x1A2B3C4D, 0x2B3C4D5E
+        f = _sentinels(4, 3)
+        m.left_front, m.left_back, m.right_front, m.right_back = (float(x) for x in f)
+        tpl = _CdrTemplate(m, {"sec": ([0x1A2B3C4D], "<i4"), "nanosec": ([0x2B3C4D5E], "<u4"),
+                               "repetition": ([0x3C4D5E6F], "<u4"), "forces": (f, "<f8")})
+        # phase is the uint8 right after repetition (CDR: no padding before a 1-byte field)
+        tpl.views["phase"] = np.frombuffer(tpl.buf, dtype=np.uint8, count=1,
+                                           offset=tpl.offsets["repetition"] + 4)
+        tpl.views["phase"][0] = 2
+        tpl.views["repetition"][0] = 7
+        tpl.views["forces"][:] = [1.0, 2.0, 3.0, 4.0]
+        tpl.views["sec"][0], tpl.views["nanosec"][0] = 5, 6
+        back = tpl.decode()
+        assert (back.trial_id == trial_id and back.phase == 2 and back.repetition == 7 and not back.run_end
+                and not back.fell and back.header.stamp.sec == 5 and back.header.stamp.nanosec == 6
+                and [back.left_front, back.left_back, back.right_front, back.right_back] == [1.0, 2.0, 3.0, 4.0])
+        return tpl
+
+    # -------------------------------------------------------------- publishing
     def _stamp(self, header, t: float) -> None:
         ns = int(round(t * 1e9))
         header.stamp.sec = ns // 1_000_000_000
@@ -275,19 +375,38 @@ class _Publisher:
         if i % self.every:
             return
         t = self.base_time + s.time
-        js = self.js
-        self._stamp(js.header, t)
-        self._pos_np[:] = s.qpos
-        self._vel_np[:] = s.qvel
-        self._eff_np[:] = s.torque
-        self.node._js_pub.publish(js)
-        fp = self.fp
-        fp.header.stamp = js.header.stamp
-        fp.phase = int(s.phase)
-        p = s.pressures
-        fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
-            float(p[0]), float(p[1]), float(p[2]), float(p[3]))
-        self.node._fp_pub.publish(fp)
+        ns = int(round(t * 1e9))
+        stamp = (ns // 1_000_000_000, ns % 1_000_000_000)
+        jv = self._js_views
+        if jv is not None:
+            st, pos, vel, eff = jv
+            st[:] = stamp
+            pos[:] = s.qpos
+            vel[:] = s.qvel
+            eff[:] = s.torque
+            self._js_publish(bytes(self.js_tpl.buf))
+        else:
+            js = self.js
+            js.header.stamp.sec, js.header.stamp.nanosec = stamp
+            self._pos_np[:] = s.qpos
+            self._vel_np[:] = s.qvel
+            self._eff_np[:] = s.torque
+            self._js_publish(js)
+        fv = self._fp_views
+        if fv is not None:
+            st, phase, forces = fv
+            st[:] = stamp
+            phase[0] = s.phase
+            forces[:] = s.pressures
+            self._fp_publish(bytes(self.fp_tpl.buf))
+        else:
+            fp = self.fp
+            fp.header.stamp.sec, fp.header.stamp.nanosec = stamp
+            fp.phase = int(s.phase)
+            p = s.pressures
+            fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
+                float(p[0]), float(p[1]), float(p[2]), float(p[3]))
+            self._fp_publish(fp)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf
             ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)
@@ -301,12 +420,20 @@ class _Publisher:
         self.fp.trial_id = trial_id
         self.fp.run_end = False
         self.fp.fell = False
+        try:
+            self.fp_tpl = self._foot_pressure_template(trial_id)
+            self._fp_views = (self.fp_tpl.stamp_view(), self.fp_tpl.views["phase"], self.fp_tpl.views["forces"])
+        except (ValueError, AssertionError) as exc:
+            self.fp_tpl = self._fp_views = None
+            self.node.get_logger().warn(f"publishing FootPressure objects (no CDR template: {exc})")
         self.sim0 = sim_clock
         self.wall0 = time.perf_counter()
 
     def start_run(self, k: int, sim_clock: float) -> None:
         self.repetition = k
         self.fp.repetition = k
+        if self.fp_tpl is not None:
+            self.fp_tpl.views["repetition"][0] = k
         self.base_time = sim_clock
         self.last = None
         self.count = 0
