@@ -49,7 +49,8 @@ would fight over it).
 Parameters (see ``_declare_parameters``; read-only ones are fixed at start-up, the others may be
 changed at run time and take effect at the next trial; bad values are rejected with a reason):
 ``model``, ``initial_gait``, ``cpg.<field>`` (one per ``gait.CPGParams`` field), ``noise``,
-``seed``, ``publish_rate``, ``real_time_factor``, ``repetitions_default``.
+``seed``, ``publish_rate``, ``joint_states_rate`` (our addition, 0 = publish_rate),
+``real_time_factor``, ``repetitions_default``.
 
 Threading: the action's execute callback blocks while it simulates, so spin the node with a
 MultiThreadedExecutor; the action server is in a ReentrantCallbackGroup so goal and cancel
@@ -102,7 +103,8 @@ ROBOT_GAIT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
                             history=HistoryPolicy.KEEP_LAST)
 
-_DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "real_time_factor", "repetitions_default")
+_DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "real_time_factor",
+                   "repetitions_default")
 
 
 # ------------------------------------------------------------------------------------------
@@ -192,6 +194,10 @@ def validate_parameter(name: str, value) -> Optional[str]:
         if not (isinstance(value, float) and math.isfinite(value) and 0.0 < value <= CONTROL_RATE_HZ):
             return (f"publish_rate must be in (0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
                     f"(the control rate), got {value!r}")
+    elif name == "joint_states_rate":
+        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
+            return (f"joint_states_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
+                    f"(0 = publish_rate), got {value!r}")
     elif name == "real_time_factor":
         if not (isinstance(value, float) and math.isfinite(value) and value >= 0.0):
             return f"real_time_factor must be >= 0 (0 = as fast as possible, 1 = real time), got {value!r}"
@@ -312,6 +318,7 @@ class _Publisher:
         self._fp_publish = node._fp_pub.publish
         # per trial / per run state
         self.every = 1
+        self.every_js = 1
         self.trial_id = ""
         self.repetition = 0
         self.base_time = 0.0          # node sim clock [s] at the start of the current run
@@ -372,13 +379,17 @@ class _Publisher:
         self.last = s
         i = self.count
         self.count = i + 1
-        if i % self.every:
+        pub_fp = not i % self.every
+        pub_js = not i % self.every_js
+        if not (pub_fp or pub_js):
             return
         t = self.base_time + s.time
         ns = int(round(t * 1e9))
         stamp = (ns // 1_000_000_000, ns % 1_000_000_000)
         jv = self._js_views
-        if jv is not None:
+        if not pub_js:
+            pass
+        elif jv is not None:
             st, pos, vel, eff = jv
             st[:] = stamp
             pos[:] = s.qpos
@@ -393,7 +404,9 @@ class _Publisher:
             self._eff_np[:] = s.torque
             self._js_publish(js)
         fv = self._fp_views
-        if fv is not None:
+        if not pub_fp:
+            pass
+        elif fv is not None:
             st, phase, forces = fv
             st[:] = stamp
             phase[0] = s.phase
@@ -413,9 +426,12 @@ class _Publisher:
             if ahead > 0.0:
                 time.sleep(ahead)
 
-    def start_trial(self, trial_id: str, every: int, rtf: float, sim_clock: float) -> None:
+    def start_trial(self, trial_id: str, every: int, rtf: float, sim_clock: float,
+                    every_js: Optional[int] = None) -> None:
+        """``every``/``every_js``: publish foot_pressure / joint_states every k-th control sample."""
         self.trial_id = trial_id
         self.every = max(1, int(every))
+        self.every_js = self.every if every_js is None else max(1, int(every_js))
         self.rtf = float(rtf)
         self.fp.trial_id = trial_id
         self.fp.run_end = False
@@ -547,6 +563,11 @@ class SimNode(Node):
             description="Hz of SIMULATED time for joint_states/foot_pressure (every k-th control "
                         f"sample, k = round({CONTROL_RATE_HZ:g} / publish_rate))",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
+        self.declare_parameter("joint_states_rate", 0.0, ParameterDescriptor(
+            description="Hz of simulated time for joint_states only; 0 = publish_rate (a lower rate "
+                        "halves the message load on same-process subscribers; foot_pressure keeps "
+                        "publish_rate)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
         self.declare_parameter("real_time_factor", 0.0, ParameterDescriptor(
             description="simulated seconds per wall second: 0 = as fast as possible, 1 = real time",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)]))
@@ -617,8 +638,11 @@ class SimNode(Node):
         if int(self._param("seed")) != self._seed_base:
             self._seed_base, self._seed_count = int(self._param("seed")), 0
         every = max(1, int(round(CONTROL_RATE_HZ / float(self._param("publish_rate")))))
+        js_rate = float(self._param("joint_states_rate"))
+        every_js = max(1, int(round(CONTROL_RATE_HZ / js_rate))) if js_rate > 0 else every
         pub = self._pub
-        pub.start_trial(goal.trial_id, every, float(self._param("real_time_factor")), self._sim_clock)
+        pub.start_trial(goal.trial_id, every, float(self._param("real_time_factor")), self._sim_clock,
+                        every_js=every_js)
         outcomes = []
         error = ""
         t0 = time.perf_counter()
@@ -644,15 +668,45 @@ class SimNode(Node):
                     repetition=k, repetitions=reps, fell=bool(out.fell),
                     lateral_swing=float(out.lateral_swing), forward_distance=float(out.forward_distance)))
         except Exception as exc:  # a simulator error must not take the worker down
-            error = f"{type(exc).__name__}: {exc}"
-            log.error(f"trial {goal.trial_id!r} failed: {error}")
+            if self._shutting_down():
+                pass                  # publishing failed because the context went away (Ctrl-C)
+            else:
+                error = f"{type(exc).__name__}: {exc}"
+                log.error(f"trial {goal.trial_id!r} failed: {error}")
+        if self._shutting_down():
+            # Ctrl-C / destroy_node: the middleware may be gone; close what can still be closed
+            # and do not raise out of the executor thread
+            try:
+                pub.close_trial(len(outcomes), self._sim_clock)
+                goal_handle.abort()
+            except Exception:  # context invalid: nothing can be published any more
+                pass
+            return self._result(result, outcomes, f"node shutting down after {len(outcomes)}/{reps} runs")
         # close the trial whatever happened (the stability monitor waits for this sample)
         try:
             pub.close_trial(len(outcomes), self._sim_clock)
-        except Exception as exc:  # context already shut down
+        except Exception as exc:
             log.warn(f"could not publish the trial close of {goal.trial_id!r}: {exc}")
         wall = time.perf_counter() - t0
+        summary = f"{len(outcomes)}/{reps} runs, {sum(o.fell for o in outcomes)} fell, {wall:.2f} s wall"
+        if error:
+            message = f"aborted after {summary}: {error}"
+            goal_handle.abort()
+        elif goal_handle.is_cancel_requested:
+            message = f"cancelled after {summary}"
+            goal_handle.canceled()
+        else:
+            message = summary
+            goal_handle.succeed()
+        log.info(f"trial {goal.trial_id!r}: {message}")
+        return self._result(result, outcomes, message)
 
+    def _shutting_down(self) -> bool:
+        return self._stop.is_set() or not self.context.ok()
+
+    @staticmethod
+    def _result(result: ExecuteGait.Result, outcomes, message: str) -> ExecuteGait.Result:
+        """Fill ``result`` from the completed runs' outcomes."""
         result.runs = len(outcomes)
         result.fell = [bool(o.fell) for o in outcomes]
         result.falls = sum(result.fell)
@@ -660,20 +714,7 @@ class SimNode(Node):
         result.forward_distance = [float(o.forward_distance) for o in outcomes]
         result.fall_time = [float(o.fall_time) for o in outcomes]
         result.fall_reason = [str(o.fall_reason) for o in outcomes]
-        summary = f"{result.runs}/{reps} runs, {result.falls} fell, {wall:.2f} s wall"
-        if error:
-            result.message = f"aborted after {summary}: {error}"
-            goal_handle.abort()
-        elif goal_handle.is_cancel_requested:
-            result.message = f"cancelled after {summary}"
-            goal_handle.canceled()
-        elif len(outcomes) < reps:
-            result.message = f"node shutting down: stopped after {summary}"
-            goal_handle.abort()
-        else:
-            result.message = summary
-            goal_handle.succeed()
-        log.info(f"trial {goal.trial_id!r}: {result.message}")
+        result.message = message
         return result
 
     # ---------------------------------------------------------------- shutdown

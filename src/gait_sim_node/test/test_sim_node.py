@@ -231,7 +231,8 @@ def test_robot_gait_is_latched_for_late_subscribers(ros_context, executor, spin)
 
 
 def test_cancel_closes_trial_and_publish_rate_decimates(ros_context, executor, spin):
-    node = SimNode(context=ros_context, parameter_overrides=[Parameter("publish_rate", value=25.0)])
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("publish_rate", value=25.0),
+                                                             Parameter("joint_states_rate", value=10.0)])
     client = Client(ros_context)
     executor.add_node(node)
     executor.add_node(client.node)
@@ -254,6 +255,11 @@ def test_cancel_closes_trial_and_publish_rate_decimates(ros_context, executor, s
     assert len(samples) == math.ceil(n0 / 4)
     st = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in samples]
     assert np.allclose(np.diff(st), 0.04, atol=1e-6)
+    # joint_states at their own 10 Hz: received stamps (best effort: some may be lost) on a 0.1 s grid
+    js_t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in client.js])
+    assert len(js_t) >= 5
+    steps = np.diff(js_t) / 0.1
+    assert np.allclose(steps, np.round(steps), atol=1e-4) and np.all(np.round(steps) >= 1)
     # run-time parameter validation: a bad value is refused with a reason, a good one accepted
     r = node.set_parameters([Parameter("publish_rate", value=0.0)])[0]
     assert not r.successful and "publish_rate" in r.reason
