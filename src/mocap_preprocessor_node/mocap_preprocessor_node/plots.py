@@ -27,7 +27,8 @@ def _grid(names, title):
 
 def _save(fig, path):
     import matplotlib.pyplot as plt
-    fig.tight_layout()
+    # fixed margins: tight_layout measures every tick label and dominates the run time
+    fig.subplots_adjust(left=0.05, right=0.985, bottom=0.05, top=0.93, hspace=0.75, wspace=0.25)
     fig.savefig(path, dpi=80)
     plt.close(fig)
     return path

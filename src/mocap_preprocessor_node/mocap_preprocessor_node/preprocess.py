@@ -8,7 +8,6 @@ leakage-free and lets half-cycle shifts wrap around.
 """
 from __future__ import annotations
 
-import logging
 import warnings
 
 import numpy as np
@@ -17,7 +16,6 @@ from scipy.signal import find_peaks, medfilt
 from .errors import MocapError
 from .retarget import mirror_partner, mirror_sign
 
-_LOG = logging.getLogger(__name__)
 
 
 class FewerCyclesWarning(UserWarning):
@@ -139,7 +137,6 @@ def choose_cycles(available: int, asked: int, allow_fewer: bool, source: str) ->
     msg = (f"{source}: only {available} complete gait cycle(s) found, {asked} asked; "
            f"using sequences of {available}")
     warnings.warn(msg, FewerCyclesWarning, stacklevel=2)
-    _LOG.warning(msg)
     return available
 
 
@@ -171,20 +168,24 @@ def dtw_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> np.ndar
 
 
 def dtw_numpy_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> np.ndarray:
-    """Pure-numpy DTW with the same cost and band as ``dtw_path`` (used by the benchmark and
-    as a cross-check in the tests). a : (N, J), b : (M, J) -> path (P, 2)."""
+    """Pure-numpy DTW with the same cost (Eq. 1) and band as ``dtw_path``: the benchmark's
+    baseline and the tests' cross-check. The accumulated-cost matrix is filled one
+    anti-diagonal at a time (cells with equal i + j do not depend on each other), so numpy
+    vectorises each diagonal. a : (N, J), b : (M, J) -> path (P, 2)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     N, M = len(a), len(b)
     w = max(N, M) + 1 if window is None else int(window)
     cost = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
     D = np.full((N + 1, M + 1), np.inf)
     D[0, 0] = 0.0
-    for i in range(1, N + 1):
+    for k in range(2, N + M + 1):
+        i = np.arange(max(1, k - M), min(N, k - 1) + 1)
+        j = k - i
         # the same band as dtaidistance (around both diagonals when the lengths differ)
-        lo = max(1, i - (w - 1) - max(0, N - M))
-        hi = min(M, i + (w - 1) + max(0, M - N))
-        for j in range(lo, hi + 1):
-            D[i, j] = cost[i - 1, j - 1] + min(D[i - 1, j], D[i, j - 1], D[i - 1, j - 1])
+        ok = (j >= i - (w - 1) - max(0, N - M)) & (j <= i + (w - 1) + max(0, M - N))
+        i, j = i[ok], j[ok]
+        D[i, j] = cost[i - 1, j - 1] + np.minimum(np.minimum(D[i - 1, j], D[i, j - 1]),
+                                                  D[i - 1, j - 1])
     i, j, path = N, M, [(N - 1, M - 1)]
     while i > 1 or j > 1:
         steps = ((D[i - 1, j - 1], i - 1, j - 1), (D[i - 1, j], i - 1, j), (D[i, j - 1], i, j - 1))
@@ -194,7 +195,7 @@ def dtw_numpy_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> n
 
 
 def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
-                max_iter: int = 10, length: int | None = None) -> np.ndarray:
+                max_iter: int = 10, length: int | None = None, path_fn=None) -> np.ndarray:
     """Average several K-cycle sequences with DTW (METHOD.md step 3).
 
     seqs : list of (N_i, J) rad. Returns (L, J) rad with L = ``length`` or the median N_i.
@@ -205,8 +206,11 @@ def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
     ``dba``: DTW barycenter averaging (Petitjean et al. 2011, dtaidistance), starting from
     the tree result. Before matching, every sequence is linearly resampled to L so DTW only
     corrects timing *within* cycles (walking speed differences are removed by the resampling;
-    our choice), and the band is ``window_frac`` · L samples.
+    our choice), and the band is ``window_frac`` · L samples. ``path_fn(a, b, window)``
+    replaces the DTW path function (default ``dtw_path``; the benchmark passes
+    ``dtw_numpy_path``).
     """
+    path_fn = dtw_path if path_fn is None else path_fn
     if not seqs:
         raise MocapError("no sequences to average", step="dtw")
     J = seqs[0].shape[1]
@@ -219,14 +223,16 @@ def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
     window = max(2, int(round(window_frac * L)))
     avg = rs[0]
     for k, s in enumerate(rs[1:], start=2):
-        p = dtw_path(avg, s, window)
+        p = path_fn(avg, s, window)
         merged = ((k - 1) * avg[p[:, 0]] + s[p[:, 1]]) / k
         # Back to L samples on a clock that averages the two time axes with the same weights
         # as the values, so the result's timing is the mean timing of all sequences so far.
         clock = ((k - 1) * p[:, 0] + p[:, 1]) / k
-        u = np.unique(clock)
-        # average duplicates of the same clock value
-        vals = np.vstack([merged[clock == c].mean(axis=0) for c in u])
+        # average the path points that fall on the same clock value
+        u, inv = np.unique(clock, return_inverse=True)
+        vals = np.zeros((len(u), J))
+        np.add.at(vals, inv, merged)
+        vals /= np.bincount(inv, minlength=len(u))[:, None]
         grid = np.linspace(u[0], u[-1], L)
         avg = np.column_stack([np.interp(grid, u, vals[:, j]) for j in range(J)])
     if method == "tree":
