@@ -167,7 +167,7 @@ class CPGParams:
     sway_lead: float = 0.0           #: rad, phase lead of the sway w.r.t. the foot-lift pattern
     step_height: float = 0.020       #: m, foot lift at mid-swing
     double_support: float = 0.20     #: fraction of each half cycle with both feet down (at each end of a swing)
-    foot_x: float = -0.005           #: m, nominal ankle x relative to the hip (negative: feet behind hips)
+    foot_x: float = -0.010           #: m, nominal ankle x relative to the hip (negative: feet behind hips, puts the backpack-shifted CoM over the sole centre: ~50 % front load while walking)
     foot_spread: float = 0.0         #: m, extra lateral distance of each foot beyond the hip width
     waist_pitch: float = 0.0         #: rad, body_joint_1 (+ = trunk forward)
     shoulder_pitch: float = math.radians(90.0)   #: rad, arms hanging down (as in the real walk)

@@ -358,8 +358,8 @@
   </sensor>
 
   <!-- Crouched standing pose = the initial (CPG) gait's zero-amplitude pose
-       (gait_sim_node.gait.cpg_standing with the default CPGParams): hip pitch -0.5696, knee 1.1998,
-       ankle pitch -0.6302 rad, arms down (shoulder pitch pi/2, roll ±10°, elbow -25°).
+       (gait_sim_node.gait.cpg_standing with the default CPGParams): hip pitch -0.5374, knee 1.1958,
+       ankle pitch -0.6584 rad (ankle 1 cm behind the hip), arms down (shoulder pitch pi/2, roll ±10°, elbow -25°).
        Root height: 0.055 (root -> hip) + 0.165 (hip -> ankle) + 0.0405 (ankle -> sole) = 0.2605.
        qpos order = tree order: root(7), body_joint_1, lleg 1,3,2,4,5,6, rleg 1,3,2,4,5,6,
        larm 1..5, rarm 1..5, head_joint_1, head_joint_2. ctrl order = actuator order above. -->
@@ -367,14 +367,14 @@
     <key name="home"
          qpos="0 0 0.2605 1 0 0 0
                0
-               0 -0.5696 0 1.1998 -0.6302 0
-               0 -0.5696 0 1.1998 -0.6302 0
+               0 -0.5374 0 1.1958 -0.6584 0
+               0 -0.5374 0 1.1958 -0.6584 0
                1.5708 0.1745 0 -0.4363 0
                1.5708 -0.1745 0 -0.4363 0
                0 0"
          ctrl="0
-               0 -0.5696 0 1.1998 -0.6302 0
-               0 -0.5696 0 1.1998 -0.6302 0
+               0 -0.5374 0 1.1958 -0.6584 0
+               0 -0.5374 0 1.1958 -0.6584 0
                1.5708 0.1745 0 -0.4363 0
                1.5708 -0.1745 0 -0.4363 0
                0 0"/>
