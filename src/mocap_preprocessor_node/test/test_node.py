@@ -128,3 +128,31 @@ def test_node_with_cmu_files(ros_context, shared_dir, spin):
         ex.shutdown()
         node.destroy_node()
         peer.destroy_node()
+
+
+def test_main_shuts_down_cleanly_on_ctrl_c():
+    """``ros2 run mocap_preprocessor_node preprocessor`` + Ctrl-C: exit status 0, no traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    code = "from mocap_preprocessor_node.preprocessor_node import main; raise SystemExit(main())"
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    seen = []
+    try:
+        # wait until the node is up (its first log line), then Ctrl-C
+        for line in p.stdout:
+            seen.append(line)
+            if "waiting for /robot_gait" in line:
+                break
+        time.sleep(0.5)
+        p.send_signal(signal.SIGINT)
+        rest, _ = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    out = "".join(seen) + rest
+    assert p.returncode == 0, out
+    assert "Traceback" not in out and "waiting for /robot_gait" in out
