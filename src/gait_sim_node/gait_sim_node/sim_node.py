@@ -114,21 +114,31 @@ _DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "real_t
 def scaled_noise(scale: float) -> trial_mod.NoiseConfig:
     """The trial runner's default ``NoiseConfig`` scaled by ``scale`` (>= 0, dimensionless).
 
-    Standard deviations and ranges scale linearly; the floor-friction range (lo, hi) around 1
-    becomes (1 + scale (lo - 1), 1 + scale (hi - 1)), clipped to stay positive. 0 = no noise.
+    Every numeric field (standard deviations, maxima) is multiplied by ``scale``; a (lo, hi)
+    range field is scaled about its neutral value (1 for a multiplicative range containing 1,
+    such as the floor-friction factor, else 0): (n + scale (lo - n), n + scale (hi - n)), kept
+    positive when multiplicative. 0 = ``NoiseConfig.none()`` (deterministic runs); 1 = default.
     """
-    if not (math.isfinite(scale) and scale >= 0.0):
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0.0):
         raise ValueError(f"noise scale must be a finite number >= 0, got {scale}")
-    base = trial_mod.NoiseConfig()
     if scale == 0.0:
         return trial_mod.NoiseConfig.none()
-    lo, hi = base.friction_range
-    return dataclasses.replace(
-        base,
-        joint_std=base.joint_std * scale, yaw_std=base.yaw_std * scale,
-        drop_max=base.drop_max * scale, actuator_std=base.actuator_std * scale,
-        kp_std=base.kp_std * scale,
-        friction_range=(max(0.05, 1.0 + scale * (lo - 1.0)), max(0.05, 1.0 + scale * (hi - 1.0))))
+    base = trial_mod.NoiseConfig()
+    changes = {}
+    for f in dataclasses.fields(base):
+        v = getattr(base, f.name)
+        if isinstance(v, bool):
+            continue
+        if isinstance(v, (int, float)):
+            changes[f.name] = type(v)(v * scale) if isinstance(v, float) else v
+        elif isinstance(v, tuple) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
+            lo, hi = float(v[0]), float(v[1])
+            n = 1.0 if lo <= 1.0 <= hi else 0.0
+            lo, hi = n + scale * (lo - n), n + scale * (hi - n)
+            if n == 1.0:
+                lo, hi = max(0.05, lo), max(0.05, hi)
+            changes[f.name] = (lo, hi)
+    return dataclasses.replace(base, **changes)
 
 
 def gait_to_trajectory(g: gait_mod.Gait) -> JointTrajectory:

@@ -167,7 +167,7 @@ def test_short_trial_streams_topics_and_returns_result(ros_context, executor, sp
 
 
 def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, spin):
-    node = SimNode(context=ros_context, parameter_overrides=[Parameter("noise", value=0.0)])
+    node = SimNode(context=ros_context)
     client = Client(ros_context)
     executor.add_node(node)
     executor.add_node(client.node)
@@ -202,10 +202,22 @@ def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, sp
         assert not handle.accepted, f"goal with {what} was accepted"
     # no trial was started by a rejected goal
     assert not any(m.trial_id == "bad" for m in client.fp)
-    handle = client.send(executor, spin, short_goal(node, "good", repetitions=1))
+    handle = client.send(executor, spin, short_goal(node, "good", repetitions=1, seed=5))
     assert handle.accepted
     res = client.result(executor, spin, handle).result
     assert res.runs == 1 and len(res.fell) == 1
+    # seeded noise: the same seed reproduces the run exactly, another seed does not; and
+    # real_time_factor paces the run (set at run time: takes effect at the next trial)
+    assert node.set_parameters([Parameter("real_time_factor", value=10.0)])[0].successful
+    sim_s = len(node.runner.schedule(good)[0]) / 100.0
+    t0 = time.monotonic()
+    same = client.result(executor, spin, client.send(executor, spin, short_goal(node, "good2", seed=5))).result
+    wall = time.monotonic() - t0
+    assert same.runs == 1 and wall >= 0.95 * sim_s / 10.0
+    assert node.set_parameters([Parameter("real_time_factor", value=0.0)])[0].successful
+    other = client.result(executor, spin, client.send(executor, spin, short_goal(node, "good3", seed=6))).result
+    assert (list(same.fell), list(same.forward_distance)) == (list(res.fell), list(res.forward_distance))
+    assert other.forward_distance[0] != res.forward_distance[0]
     node.destroy_node()
     client.node.destroy_node()
 
