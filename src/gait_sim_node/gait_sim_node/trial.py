@@ -30,7 +30,8 @@ import mujoco
 import numpy as np
 
 from .gait import Gait, cpg_gait, CPGParams
-from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice, foot_geom_mask,
+from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice,
+                    foot_geom_mask, sensor_slice,
                     joint_limits, load_model, pressure_indices, qpos_indices)
 
 PHASE_IDLE, PHASE_BLEND_IN, PHASE_CANDIDATE, PHASE_BLEND_OUT = 0, 1, 2, 3
@@ -216,6 +217,12 @@ def _smooth(s: np.ndarray) -> np.ndarray:
 class TrialRunner:
     """Executes candidate gaits on one MuJoCo model (one ``MjData``; not thread-safe).
 
+    The model must have the sensors of ``hoap2.xml`` (``torso_pos``, ``imu_quat``, the four sole
+    touch sensors); non-foot floor contacts are detected through the ``fall_*`` contact sensors of
+    ``scene.xml`` (a scene without them gets no contact-based fall detection). Recorded signals
+    are sensor values, i.e. the state at the start of the last physics step of each control
+    period (one physics step, 5 ms, before the control sample's end).
+
     model: compiled scene (default ``load_model()``); its servo gains and floor friction at
     construction are the nominal values the per-run noise perturbs (and restores after ``run``).
     initial_gait: the robot's stable initial
@@ -251,6 +258,8 @@ class TrialRunner:
                                 m.actuator_ctrlrange[self.act, 1], np.inf)
         self.foot_mask = foot_geom_mask(m)
         self.fall_sensors = fall_sensor_slice(m)
+        self._torso_cols = np.arange(sensor_slice(m, "torso_pos").start, sensor_slice(m, "torso_pos").stop)
+        self._quat_cols = np.arange(sensor_slice(m, "imu_quat").start, sensor_slice(m, "imu_quat").stop)
         # sensor ids in sensordata order (for naming the body in the fall reason)
         self._fall_sensor_ids = sorted((i for i in range(m.nsensor) if m.sensor(i).name.startswith("fall_")),
                                        key=lambda i: int(m.sensor_adr[i]))
@@ -397,6 +406,33 @@ class TrialRunner:
         return out
 
     # ------------------------------------------------------------------ running
+    #: control samples between vectorised fall checks (without a per-sample callback)
+    FALL_CHECK_EVERY = 10
+
+    def _first_fall(self, blk: np.ndarray) -> tuple[int, str]:
+        """First fallen row of a block of recorded sensordata rows (k, reason) or (-1, '')."""
+        z = blk[:, self._torso_cols[2]]
+        qx, qy = blk[:, self._quat_cols[1]], blk[:, self._quat_cols[2]]
+        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)      # z-component of the chest's up axis
+        z_min = self.fall.min_height_ratio * self.standing_height
+        low = z < z_min
+        tilted = up_z < math.cos(self.fall.max_tilt)
+        bad = low | tilted
+        touch = None
+        if self.fall.nonfoot_contact and self.fall_sensors is not None:
+            touch = blk[:, self.fall_sensors] > 0
+            bad = bad | touch.any(axis=1)
+        if not bad.any():
+            return -1, ""
+        k = int(np.argmax(bad))
+        if low[k]:
+            return k, f"torso height {z[k]:.3f} m below {z_min:.3f} m"
+        if tilted[k]:
+            return k, f"torso tilt {math.degrees(math.acos(max(-1.0, min(1.0, up_z[k])))):.1f} deg"
+        sid = self._fall_sensor_ids[int(np.argmax(touch[k]))]
+        name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_SENSOR, sid)
+        return k, f"non-foot body '{name[len('fall_'):]}' touched the floor"
+
     def _reset(self, rng: Optional[np.random.Generator]) -> None:
         m, d = self.model, self.data
         nz = self.noise
@@ -460,67 +496,44 @@ class TrialRunner:
         N = len(targets)
         nstep = self.nstep
         dt_c = 1.0 / self.control_rate
-        ctrl = d.ctrl
         act = self.act
-        act_is_identity = bool(np.array_equal(act, np.arange(m.nu)))
+        if not np.array_equal(act, np.arange(m.nu)):
+            targets = targets[:, np.argsort(act)]         # columns in actuator order
+        ctrl = d.ctrl
         sensordata = d.sensordata
-        padr = self.padr
-        p0 = int(padr[0])
-        p_contig = bool(np.array_equal(padr, np.arange(p0, p0 + 4)))
-        qpos = d.qpos
-        press = np.zeros((N, 4))
-        torso = np.zeros((N, 3))
-        z_min = self.fall.min_height_ratio * self.standing_height
-        cos_tilt = math.cos(self.fall.max_tilt)
-        check_contact = self.fall.nonfoot_contact
-        fs = self.fall_sensors
-        f0, f1 = (fs.start, fs.stop) if fs is not None else (0, 0)
-        use_sensors = check_contact and fs is not None
-        py_contact = check_contact and fs is None
-        foot_mask = self.foot_mask
+        # The loop only copies the whole sensordata row (pressures, torso position, IMU quaternion,
+        # fall contact flags: all computed in C) per control sample; fall tests run vectorised on
+        # blocks of ``FALL_CHECK_EVERY`` samples. A fall is therefore located at its exact sample,
+        # and at most FALL_CHECK_EVERY - 1 samples are simulated after it (then discarded).
+        rec = np.empty((N, m.nsensordata))
+        # with a per-sample callback (the node publishes) check every sample, so nothing after a
+        # fall is ever published
+        block = 1 if on_sample is not None else self.FALL_CHECK_EVERY
         fell, fall_time, reason = False, float("nan"), ""
         n_done = N
         step = mujoco.mj_step
+        i0 = 0
         for i in range(N):
-            if act_is_identity:
-                ctrl[:] = targets[i]
-            else:
-                ctrl[act] = targets[i]
+            ctrl[:] = targets[i]
             step(m, d, nstep=nstep)
-            press[i] = sensordata[p0:p0 + 4] if p_contig else sensordata[padr]
-            torso[i] = qpos[0:3]
-            # --- fall detection (cheap scalar tests first)
-            z = qpos[2]
-            qx, qy = qpos[4], qpos[5]
-            up_z = 1.0 - 2.0 * (qx * qx + qy * qy)     # z-component of the chest's up axis
-            if z < z_min:
-                fell, reason = True, f"torso height {z:.3f} m below {z_min:.3f} m"
-            elif up_z < cos_tilt:
-                tilt = math.degrees(math.acos(max(-1.0, min(1.0, up_z))))
-                fell, reason = True, f"torso tilt {tilt:.1f} deg"
-            elif use_sensors:
-                if sensordata[f0:f1].any():
-                    k = int(np.argmax(sensordata[f0:f1] > 0))
-                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, self._fall_sensor_ids[k])
-                    fell, reason = True, f"non-foot body '{name[5:]}' touched the floor"
-            elif py_contact and d.ncon:
-                geom = d.contact.geom
-                bad = ~(foot_mask[geom[:, 0]] & foot_mask[geom[:, 1]])
-                if bad.any():
-                    g = geom[int(np.argmax(bad))]
-                    other = g[0] if not foot_mask[g[0]] else g[1]
-                    fell = True
-                    reason = f"non-foot geom '{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(other))}' touched the floor"
+            rec[i] = sensordata
             if on_sample is not None:
                 on_sample(Sample(rep, int(phase[i]), (i + 1) * dt_c, self.joint_names,
-                                 qpos[self.qadr].copy(), d.qvel[self.vadr].copy(),
-                                 d.actuator_force[act].copy(), press[i].copy()))
-            if fell:
-                fall_time = (i + 1) * dt_c
-                n_done = i + 1
-                break
-            if should_stop is not None and i % 10 == 0 and should_stop():
+                                 d.qpos[self.qadr].copy(), d.qvel[self.vadr].copy(),
+                                 d.actuator_force[act].copy(), sensordata[self.padr].copy()))
+            if i - i0 + 1 == block or i == N - 1:
+                k, why = self._first_fall(rec[i0:i + 1])
+                if k >= 0:
+                    fell, reason = True, why
+                    n_done = i0 + k + 1                 # samples up to and including the fall
+                    fall_time = n_done * dt_c
+                    break
+                i0 = i + 1
+            if should_stop is not None and i % 10 == 9 and should_stop():
                 return None
+        sd = rec[:n_done]
+        press = sd[:, self.padr]
+        torso = sd[:, self._torso_cols]
         # --- outcome over the executed candidate samples
         c0, c1 = cand.start, min(cand.stop, n_done)
         n_exec = max(0, c1 - c0)

@@ -91,6 +91,12 @@ def test_collapsed_knees_are_detected_as_a_fall():
         assert np.isfinite(o.fall_time) and o.fall_time < 3.0
         assert o.fall_reason
         assert o.n_cycles == 0 and len(o.pressures) == 0
+        assert len(o.torso) == round(o.fall_time * runner.control_rate)   # aborted at the fall
+    # block-wise fall checks (no callback) find the same sample as per-sample checks (callback)
+    seen = []
+    again = runner.run(runner.initial_gait.repeat(5), repetitions=1, seed=0, on_sample=seen.append)[0]
+    assert again.fall_time == out[0].fall_time and again.fall_reason == out[0].fall_reason
+    assert len(seen) == len(again.torso)                # nothing published after the fall
 
 
 def test_phases_and_outcome_shapes(runner):
