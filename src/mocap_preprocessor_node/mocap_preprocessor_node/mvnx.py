@@ -1,5 +1,8 @@
 """Xsens MVNX (MVN Studio XML export) reading and writing, with the standard library's XML
-parser (``xml.etree.ElementTree``; no third-party MVNX package is needed for the parts used).
+parser (``xml.etree.ElementTree``). The PyPI ``mvnx`` package (0.2, 2021) was looked at and
+not used: it finds a frame's data by child *position* (orientation = child 0, position = 1,
+...), so it breaks on exports with a different set of fields, and it has no validation;
+here every element is found by its tag and every value count is checked.
 
 The structure used (MVN User Manual, "MVNX file format"; MVNX version 4):
 

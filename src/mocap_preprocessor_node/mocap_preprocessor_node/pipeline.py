@@ -150,18 +150,18 @@ def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_po
     for w in caught:
         warnings.warn(w.message, w.category, stacklevel=2)
     segments = []
-    rates = []
+    durations = []
     for rec, a, peaks in zip(recordings, per_rec, peaks_all):
         segs = pp.segment_cycles(a, peaks, K)
         segments += segs
-        rates += [rec.frame_rate] * len(segs)
+        durations += [len(s) / rec.frame_rate for s in segs]
     # Step 3: DTW averaging (tree-like or DBA) onto a length that is a multiple of 2K, so
     # that a cycle and half a cycle are whole numbers of samples (exact Eq. 2 cycles and
     # exact half-cycle shifts in step 4).
     L = 2 * K * max(1, int(round(np.median([len(s) for s in segments]) / (2 * K))))
     averaged = pp.dtw_average(segments, method=average, length=L)
-    # The averaged sequence's sample rate: its length spans K cycles of the median length.
-    seq_rate = float(np.median(rates))
+    # The averaged sequence's sample rate: its L samples span K cycles of the mean duration.
+    seq_rate = L / float(np.mean(durations))
     # Step 4: symmetry; step 5: Eq. 2.
     symmetric = pp.symmetrize(averaged, human_joints, K)
     regular = pp.fourier_regularize(symmetric, K)
