@@ -71,21 +71,27 @@ def skeleton_names():
 
 
 def write_bvh(local_rotations: dict, n_frames: int, rate: float = 100.0, order: str = "ZXY",
-              root_positions: np.ndarray | None = None, tpose_frame: bool = False) -> str:
+              root_positions: np.ndarray | None = None, tpose_frame: bool = False,
+              world: Rotation | None = None, prefix: str = "") -> str:
     """BVH text of the built-in skeleton.
 
     local_rotations : {joint name: scipy Rotation of length n_frames} local (parent-frame)
     rotations of that joint, others identity; order : rotation channel order (e.g. "ZXY",
     "XYZ"), written as intrinsic Euler angles in degrees; root_positions (n_frames, 3).
     tpose_frame: prepend an artificial whole-degree frame as the CMU conversion does.
+    world: re-express the whole file in other world axes (offsets, root positions and local
+    rotations conjugated), e.g. a Z-up file; prefix: prepended to every joint name (e.g.
+    "mixamorig:").
     """
+    W = Rotation.identity() if world is None else world
     lines = ["HIERARCHY"]
     children = {n: [c for c, p, _ in _SKELETON if p == n] for n, _, _ in _SKELETON}
 
     def emit(name, level):
         ind = "\t" * level
         _, parent, off = next(s for s in _SKELETON if s[0] == name)
-        lines.append(f"{ind}{'ROOT' if parent is None else 'JOINT'} {name}")
+        off = W.apply(np.asarray(off, float))
+        lines.append(f"{ind}{'ROOT' if parent is None else 'JOINT'} {prefix}{name}")
         lines.append(f"{ind}{{")
         lines.append(f"{ind}\tOFFSET {off[0]:.5f} {off[1]:.5f} {off[2]:.5f}")
         rot = " ".join(f"{a}rotation" for a in order)
@@ -96,7 +102,7 @@ def write_bvh(local_rotations: dict, n_frames: int, rate: float = 100.0, order: 
         for c in children[name]:
             emit(c, level + 1)
         if name in _END_SITES:
-            e = _END_SITES[name]
+            e = W.apply(np.asarray(_END_SITES[name], float))
             lines.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {e[0]} {e[1]} {e[2]}",
                           f"{ind}\t}}"])
         lines.append(f"{ind}}}")
@@ -111,10 +117,10 @@ def write_bvh(local_rotations: dict, n_frames: int, rate: float = 100.0, order: 
     walk("Hips")
     if root_positions is None:
         root_positions = np.tile([0.0, 90.0, 0.0], (n_frames, 1))
-    cols = [root_positions]
+    cols = [W.apply(root_positions)]
     for name in order_names:
         r = local_rotations.get(name, Rotation.identity(n_frames))
-        cols.append(r.as_euler(order.upper(), degrees=True))
+        cols.append((W * r * W.inv()).as_euler(order.upper(), degrees=True))
     data = np.hstack(cols)
     if tpose_frame and np.all(data[0, 3:] == np.round(data[0, 3:], 0)):
         data[0, 3:] += 0.123  # the captured frames that follow a T-pose are never whole degrees

@@ -115,3 +115,18 @@ def test_cmu_retarget_ranges(shared_dir):
         assert 80 < np.mean(d[f"{s}arm_joint_1"]) < 120   # arms hang (90° = hanging)
         assert np.all(d[f"{s}arm_joint_4"] < 0)      # elbows flexed (− = flexion)
         assert np.abs(d[f"{s}leg_joint_6"]).max() < 15   # feet roughly flat
+
+
+def test_any_world_axes_and_naming(tmp_path):
+    """A Z-up file with Mixamo-style prefixed names retargets exactly like the Y-up original."""
+    n = 150
+    rots, _ = walking_bvh_rotations(n)
+    rots["LeftFoot"] = Rotation.from_euler("x", np.radians(10 * np.sin(np.arange(n) / 9))[:, None])
+    rots["LeftArm"] = Rotation.from_euler("z", [[-80]] * n, degrees=True)
+    base = retarget(_motion(tmp_path, rots, n))
+    p = tmp_path / "zup.bvh"
+    p.write_text(write_bvh(rots, n, order="XYZ", world=Rotation.from_euler("x", 90, degrees=True),
+                           prefix="mixamorig:"))
+    other = retarget(load_bvh(p, drop_tpose=False))
+    np.testing.assert_allclose(other.angles, base.angles, atol=1e-6)
+    assert np.ptp(base.column("lleg_joint_5")) > 0.3   # the test moves the ankle
