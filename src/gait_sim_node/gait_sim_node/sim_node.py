@@ -8,7 +8,7 @@ process (each owns its own ``MjModel``/``MjData``/``TrialRunner``; there is no m
 Interface
 ---------
 ``execute_gait`` (gait_interfaces/ExecuteGait, action server)
-    Goal: ``trial_id``, ``gait`` (JointTrajectory: HOAP-2 joint names, radians, one point per
+    Goal: ``trial_id`` (non-empty), ``gait`` (JointTrajectory: HOAP-2 joint names, radians, one point per
     control sample at 100 Hz, a whole number of the initial gait's cycles; the first point's
     ``time_from_start`` is taken as t = 0), ``repetitions`` (0 = parameter ``repetitions_default``),
     ``seed``/``use_seed``. The goal callback REJECTS (reason logged, node stays up) unknown or
@@ -527,6 +527,7 @@ class SimNode(Node):
         self._seed_count = 0            # runs drawn from the node's own seed sequence
         self._sim_clock = 0.0           # the node's simulated time [s] (stamps)
         self._trial_lock = threading.Lock()
+        self.last_rejection = ""        # reason of the last rejected goal (also logged)
         self._stop = threading.Event()
 
         # --- topics (relative names, except the shared /robot_gait)
@@ -620,10 +621,14 @@ class SimNode(Node):
     def _on_goal(self, goal: ExecuteGait.Goal) -> GoalResponse:
         """Accept a goal only if its gait can be executed; log the reason otherwise."""
         try:
+            if not goal.trial_id:
+                # "" marks idle samples on foot_pressure: the stability monitor would ignore the trial
+                raise ValueError("trial_id must not be empty")
             if goal.repetitions > MAX_REPETITIONS:
                 raise ValueError(f"repetitions {goal.repetitions} > {MAX_REPETITIONS}")
             trajectory_to_gait(goal.gait, self.initial_gait, self.model)
         except ValueError as exc:
+            self.last_rejection = str(exc)
             self.get_logger().error(f"rejected goal (trial {goal.trial_id!r}): {exc}")
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT

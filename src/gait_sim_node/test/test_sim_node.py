@@ -188,18 +188,24 @@ def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, sp
     names = list(good.joint_names)
     knee = names.index("lleg_joint_4")
     hi = model_mod.joint_limits(node.model, ["lleg_joint_4"])[0, 1]
+    # (goal, words the logged reason must contain)
     bad_goals = {
-        "unknown joint": goal_with(names=names[:-1] + ["tail_joint_1"]),
-        "NaN": goal_with(mutate=(knee, float("nan"))),
-        "out of limit": goal_with(mutate=(knee, hi + 0.2)),
-        "wrong point length": goal_with(drop_last_value=True),
-        "not whole cycles": ExecuteGait.Goal(trial_id="bad", repetitions=1, gait=gait_to_trajectory(
+        "unknown joint": (goal_with(names=names[:-1] + ["tail_joint_1"]), ["unknown joint", "tail_joint_1"]),
+        "NaN": (goal_with(mutate=(knee, float("nan"))), ["NaN", "lleg_joint_4"]),
+        "out of limit": (goal_with(mutate=(knee, hi + 0.2)), ["out-of-limit", "lleg_joint_4"]),
+        "wrong point length": (goal_with(drop_last_value=True), ["wrong length", "point 5"]),
+        "empty trial_id": (ExecuteGait.Goal(trial_id="", gait=gait_to_trajectory(good), repetitions=1),
+                           ["trial_id"]),
+        "too many repetitions": (ExecuteGait.Goal(trial_id="bad", gait=gait_to_trajectory(good),
+                                                  repetitions=100000), ["repetitions"]),
+        "not whole cycles": (ExecuteGait.Goal(trial_id="bad", repetitions=1, gait=gait_to_trajectory(
             type(good)(joint_names=good.joint_names, times=good.times[:-7], positions=good.positions[:-7],
-                       cycle_period=good.cycle_period, n_cycles=1))),
+                       cycle_period=good.cycle_period, n_cycles=1))), ["wrong length"]),
     }
-    for what, goal in bad_goals.items():
+    for what, (goal, words) in bad_goals.items():
         handle = client.send(executor, spin, goal)
         assert not handle.accepted, f"goal with {what} was accepted"
+        assert all(w in node.last_rejection for w in words), (what, node.last_rejection)
     # no trial was started by a rejected goal
     assert not any(m.trial_id == "bad" for m in client.fp)
     handle = client.send(executor, spin, short_goal(node, "good", repetitions=1, seed=5))
