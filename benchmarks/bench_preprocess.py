@@ -75,9 +75,10 @@ def main(argv=None) -> int:
     best, med, ref = best_of(lambda: preprocess_angles([load_angles(f, None, joints) for f in files],
                                                        names, t, q), args.repeat)
     print(f"   all {len(files)}      {best * 1e3:8.1f} ms / {med * 1e3:8.1f} ms   K = {ref.n_cycles}")
-    recs = [load_angles(f, None, joints) for f in files]
-    best_imp, _, _ = best_of(lambda: [load_angles(f, None, joints) for f in files], args.repeat)
-    print(f"   of which import + retarget of all {len(files)}: {best_imp * 1e3:.1f} ms\n")
+    best_imp, _, recs = best_of(lambda: [load_angles(f, None, joints) for f in files], args.repeat)
+    best_pp, _, _ = best_of(lambda: preprocess_angles(recs, names, t, q), args.repeat)
+    print(f"   split (all {len(files)}): import + retarget {best_imp * 1e3:.1f} ms, "
+          f"steps 2-6 {best_pp * 1e3:.1f} ms\n")
 
     # The DTW step's inputs exactly as the pipeline builds them.
     ref = preprocess_angles(recs, names, t, q, keep_trace=True)
