@@ -332,3 +332,28 @@ def test_two_namespaced_workers_serve_in_parallel(ros_context, executor, spin):
         n.destroy_node()
     for c in clients:
         c.node.destroy_node()
+
+
+@pytest.mark.shared_data
+def test_real_walk_csv_as_initial_gait(ros_context, executor, spin, shared_dir):
+    """initial_gait = the real HOAP-2's CSV walk: loaded with gait.load_motion_file, five cycles
+    published on /robot_gait, and goals are judged against its time base."""
+    from gait_sim_node.gait import load_motion_file
+    csv = shared_dir / "hoap2" / "webots_walk_part.csv"
+    if not csv.is_file():
+        pytest.skip(f"{csv} is absent")
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("initial_gait", value=str(csv))])
+    ref = load_motion_file(csv, control_rate=100.0, n_cycles=5)
+    assert node.initial_gait.n_cycles == 5
+    np.testing.assert_allclose(node.initial_gait.positions, ref.positions)
+    assert len(node.robot_gait_msg.points) == len(ref.times)
+    # a CPG-length candidate (1.2 s cycles) is not a whole number of the real walk's cycles
+    client = Client(ros_context)
+    executor.add_node(node)
+    executor.add_node(client.node)
+    from gait_sim_node.gait import cpg_gait
+    bad = ExecuteGait.Goal(trial_id="cpg-on-real", gait=gait_to_trajectory(cpg_gait(n_cycles=1)), repetitions=1)
+    handle = client.send(executor, spin, bad)
+    assert not handle.accepted and "wrong length" in node.last_rejection
+    node.destroy_node()
+    client.node.destroy_node()
