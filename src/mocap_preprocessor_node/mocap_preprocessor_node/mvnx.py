@@ -197,8 +197,14 @@ def load_mvnx(path) -> Motion:
         poss.append(x)
         ja = _child(fr, "jointAngle")
         if ja is not None and joint_labels:
-            jangles.append(_floats(ja.text, 3 * len(joint_labels), "jointAngle", src, idx)
-                           .reshape(-1, 3))
+            # jointAngle is informational (the retargeting uses the orientations): a count that
+            # does not match <joints> (other export options) drops it instead of the file.
+            try:
+                jangles.append(_floats(ja.text, 3 * len(joint_labels), "jointAngle", src, idx)
+                               .reshape(-1, 3))
+            except MocapError:
+                jangles = None
+                joint_labels = []
         n_normal += 1
     if n_normal < 2:
         raise MocapError(f"only {n_normal} normal frame(s)", file=src)
@@ -206,7 +212,7 @@ def load_mvnx(path) -> Motion:
     if tpose is None:
         tpose = (np.tile([0.0, 0.0, 0.0, 1.0], (S, 1)), poss[0])
     jdict = {}
-    if len(jangles) == n_normal:
+    if jangles is not None and len(jangles) == n_normal:
         arr = np.array(jangles)
         jdict = {lab: arr[:, k] for k, (lab, _, _) in enumerate(joint_labels)}
     par_idx = tuple(-1 if parents[n] is None else seg_names.index(parents[n]) for n in seg_names)
