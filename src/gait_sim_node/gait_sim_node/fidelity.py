@@ -2,7 +2,7 @@
 
 The Webots HOAP-2 walks with this file, so a model that reproduces the robot should walk with it
 too. The walk is played as it is on the robot: from its own first line (a crouched stance) with no
-ramp or blend in (``TrialTiming(ramp_in_cycles=0, blend_in_cycles=0)``), its five cycles, then
+ramp or blend in (``TrialTiming.recorded_walk()``), its five cycles, then
 our blend back to standing still (the file part has no stop sequence of its own, so the stop is
 ours: ``ramp_out_cycles`` cycles of amplitude ramp-down). Each configuration is run on ``seeds``
 noise seeds (``NoiseConfig`` defaults) and reports:
@@ -18,6 +18,7 @@ Usage: ``python -m gait_sim_node.fidelity [--csv PATH] [--seeds 10]``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import pathlib
@@ -44,9 +45,8 @@ def evaluate(csv: pathlib.Path, seeds: int = 10, playback_speed: float = 1.0, kp
         model.actuator_biasprm[:, 1] = -kp
     if friction is not None:
         model.geom_friction[:, 0] = friction
-    runner = TrialRunner(model=model, initial_gait=gait, noise=NoiseConfig(),
-                         timing=TrialTiming(ramp_in_cycles=0, blend_in_cycles=0,
-                                            ramp_out_cycles=ramp_out_cycles))
+    timing = dataclasses.replace(TrialTiming.recorded_walk(), ramp_out_cycles=ramp_out_cycles)
+    runner = TrialRunner(model=model, initial_gait=gait, noise=NoiseConfig(), timing=timing)
     walk_falls = stop_falls = 0
     speeds, swings, yaws = [], [], []
     for s in range(seeds):

@@ -70,7 +70,8 @@ class NoiseConfig:
 @dataclass
 class TrialTiming:
     """Schedule of one run (see module docstring). Cycle counts are in cycles of the initial gait,
-    times in seconds."""
+    times in seconds. Defaults suit the CPG initial gait; for a recorded walk that starts from its
+    own stance (the HOAP-2 motion file) use ``TrialTiming.recorded_walk()``."""
 
     settle: float = 0.5
     ramp_in_cycles: float = 1.0
@@ -79,6 +80,14 @@ class TrialTiming:
     blend_out_cycles: float = 1.0
     ramp_out_cycles: float = 1.0
     final_settle: float = 0.5
+
+    @classmethod
+    def recorded_walk(cls) -> "TrialTiming":
+        """Schedule for a recorded walk as the initial gait: no ramp/blend in (the walk's first
+        cycle is its own start from standing; the candidate, derived from it, starts there too),
+        three cycles of amplitude ramp-down to stop (its steps are long: ~0.2 m per cycle)."""
+        return cls(ramp_in_cycles=0.0, lead_cycles=0.0, blend_in_cycles=0.0,
+                   blend_out_cycles=1.0, ramp_out_cycles=3.0)
 
 
 @dataclass
@@ -382,6 +391,22 @@ class TrialRunner:
         segs.append(post); phases.append(np.full(n_post, PHASE_BLEND_OUT))
         segs.append(np.tile(S, (n_fin, 1))); phases.append(np.full(n_fin, PHASE_BLEND_OUT))
 
+        # Idle and final settle: hold the standing pose for their first half, and in the idle's
+        # second half move smoothly to the first walking target (and in the final settle from the
+        # last walking target). With the default schedule both ends are the standing pose
+        # already; with ramp/blend cycles set to 0 (e.g. a recorded walk that starts from its
+        # own stance) this avoids a step change of the targets.
+        walk = [x for x in segs[1:-1] if len(x)]
+        if walk and n_idle:
+            first = walk[0][0]
+            h = n_idle // 2
+            w = _smooth((np.arange(n_idle - h) + 1) / max(n_idle - h, 1))[:, None]
+            segs[0][h:] = S + w * (first - S)
+        if walk and n_fin:
+            last = walk[-1][-1]
+            h = n_fin - n_fin // 2
+            w = _smooth((np.arange(h) + 1) / h)[:, None]
+            segs[-1][:h] = last + w * (S - last)
         targets = np.concatenate(segs, axis=0)
         phase = np.concatenate(phases)
         if rng is not None and self.noise.actuator_std > 0:

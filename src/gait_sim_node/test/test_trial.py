@@ -219,3 +219,17 @@ def test_noise_perturbs_model_only_during_a_run(runner):
     assert not np.array_equal(seen["gain"], gain[:, 0])            # ... and servo-gain noise
     assert np.array_equal(m.geom_friction, fric)                   # restored afterwards
     assert np.array_equal(m.actuator_gainprm, gain)
+
+
+def test_schedule_without_ramps_moves_smoothly_to_the_candidate(runner):
+    """With ramps/blends off (recorded walks), the idle/settle phases glide to/from the
+    candidate instead of jumping to its first/last sample."""
+    r = TrialRunner(timing=TrialTiming.recorded_walk())
+    g = r.initial_gait.repeat(2)
+    shifted = dataclasses.replace(g, positions=g.positions + 0.2 * np.sign(g.positions.mean(0) + 1e-9) * 0.3)
+    targets, phase, sl = r.schedule(shifted)
+    step = np.abs(np.diff(targets, axis=0)).max()
+    own = np.abs(np.diff(shifted.positions, axis=0)).max()   # the gait's own fastest change
+    assert step <= own + 0.005                       # the 0.06 rad offset is not a jump
+    assert np.allclose(targets[0], r.standing) and np.allclose(targets[-1], r.standing)
+    assert np.allclose(targets[sl.start], np.clip(shifted.with_joints(ALL_JOINTS, fill=dict(zip(ALL_JOINTS, r.standing))).positions[0], r.ctrl_lo, r.ctrl_hi))
