@@ -218,6 +218,13 @@ def validate_gait(model: mujoco.MjModel, gait: Gait, control_rate: Optional[floa
         raise ValueError("out-of-limit angles: " + "; ".join(msgs))
 
 
+def clip_to_limits(model: mujoco.MjModel, gait: Gait) -> Gait:
+    """A copy of ``gait`` with every angle clipped into its joint's range (for candidates built by
+    blending toward data that leaves the robot's range, e.g. a human knee at -5 deg)."""
+    lim = joint_limits(model, gait.joint_names)
+    return dataclasses.replace(gait, positions=np.clip(gait.positions, lim[:, 0], lim[:, 1]))
+
+
 def _smooth(s: np.ndarray) -> np.ndarray:
     """Blend weight (1 - cos(pi s)) / 2 for s in [0, 1]."""
     return 0.5 - 0.5 * np.cos(np.pi * np.clip(s, 0.0, 1.0))

@@ -233,3 +233,13 @@ def test_schedule_without_ramps_moves_smoothly_to_the_candidate(runner):
     assert step <= own + 0.005                       # the 0.06 rad offset is not a jump
     assert np.allclose(targets[0], r.standing) and np.allclose(targets[-1], r.standing)
     assert np.allclose(targets[sl.start], np.clip(shifted.with_joints(ALL_JOINTS, fill=dict(zip(ALL_JOINTS, r.standing))).positions[0], r.ctrl_lo, r.ctrl_hi))
+
+
+def test_clip_to_limits_makes_a_valid_gait():
+    from gait_sim_node.trial import clip_to_limits
+    m = load_model()
+    g = cpg_gait(CPGParams(), 5)
+    bad = dataclasses.replace(g, positions=g.positions * 3.0)
+    with pytest.raises(ValueError, match="out-of-limit"):
+        validate_gait(m, bad, 100.0)
+    validate_gait(m, clip_to_limits(m, bad), 100.0)
