@@ -156,3 +156,17 @@ def test_main_shuts_down_cleanly_on_ctrl_c():
     out = "".join(seen) + rest
     assert p.returncode == 0, out
     assert "Traceback" not in out and "waiting for /robot_gait" in out
+
+
+def test_malformed_robot_gait_is_rejected(graph, spin):
+    node, pub, received, ex = graph
+    bad = _robot_gait_msg()
+    bad.points[7].positions = bad.points[7].positions[:-1]     # ragged point
+    pub.publish(bad)
+    assert spin(ex, lambda: node.last_error is not None, 10.0)
+    assert "robot gait" in node.last_error and "frame 7" in node.last_error
+    spin(ex, lambda: False, 0.3)
+    assert received == []
+    good = _robot_gait_msg()
+    pub.publish(good)
+    assert spin(ex, lambda: len(received) == 1, 20.0), node.last_error
