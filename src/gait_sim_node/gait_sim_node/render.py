@@ -166,8 +166,12 @@ def render_gait(gait_source: str = "cpg", cycles: int = 3, out_dir=DEFAULT_OUT, 
     images = [Image.fromarray(f) for f in frames]
     # GIF frame durations are whole centiseconds in most viewers: round to 10 ms
     duration = int(round(1000.0 * every / runner.control_rate / 10.0)) * 10
-    images[0].save(gif, save_all=True, append_images=images[1:], duration=max(duration, 20), loop=0,
-                   optimize=False)
+    # 128 colours without dithering: the flat rendered surfaces compress ~3x better than with
+    # Pillow's default dithered palette, at no visible cost
+    gif_frames = [im.quantize(colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+                  for im in images]
+    gif_frames[0].save(gif, save_all=True, append_images=gif_frames[1:], duration=max(duration, 20),
+                       loop=0)
     result = RenderResult(gif=gif, frames=len(frames), fell=bool(outcome.fell),
                           fall_reason=outcome.fall_reason)
 
