@@ -127,6 +127,22 @@ def best_threshold(curves: dict, key: str = "gait_total") -> float:
     return float(g[longest[len(longest) // 2]])
 
 
+def equal_error_threshold(curves: dict, level: str = "run") -> float:
+    """Smallest g where "stable judged unstable" reaches "unstable judged stable" (the curves
+    cross; the first rises and the second falls with g), linearly interpolated; NaN if never."""
+    g = np.asarray(curves["thresholds"], dtype=float)
+    d = np.asarray(curves[f"{level}_stable_rejected"]) - np.asarray(curves[f"{level}_unstable_accepted"])
+    ok = np.isfinite(d)
+    g, d = g[ok], d[ok]
+    idx = np.flatnonzero(d >= 0)
+    if idx.size == 0:
+        return math.nan
+    k = int(idx[0])
+    if k == 0 or d[k] == d[k - 1]:
+        return float(g[k])
+    return float(g[k - 1] + (g[k] - g[k - 1]) * (-d[k - 1]) / (d[k] - d[k - 1]))
+
+
 def plot_curves(curves: dict, path, title: str = "") -> pathlib.Path:
     """Fig. 4-style plot of the misclassification rates vs g to ``path`` (PNG)."""
     import matplotlib
@@ -142,6 +158,10 @@ def plot_curves(curves: dict, path, title: str = "") -> pathlib.Path:
         ax.axvline(0.5, color="grey", ls=":", label="g = 0.5 (paper)")
         if math.isfinite(best):
             ax.axvline(best, color="tab:green", ls="-.", label=f"min total per gait: g = {best:.2f}")
+        eer = equal_error_threshold(curves, level)
+        if math.isfinite(eer):
+            ax.plot([eer], [np.interp(eer, g, curves[f"{level}_stable_rejected"])], "o", color="tab:purple",
+                    label="equal error rates")
         n_s, n_u = curves[f"n_{level}s_stable"], curves[f"n_{level}s_unstable"]
         ax.set_title(f"per {level} ({n_s} stable, {n_u} unstable)")
         ax.set_xlabel("threshold g (min regularity ratio, Eq. 2)")
@@ -327,6 +347,8 @@ def summary(curves: dict, records: Sequence[GaitRecord]) -> str:
                      f"{curves['run_total'][k]:6.2f} | {curves['gait_unstable_accepted'][k]:14.2f} "
                      f"{curves['gait_stable_rejected'][k]:9.2f} {curves['gait_total'][k]:6.2f}")
     lines.append(f"smallest total per-gait misclassification at g = {best:.2f}")
+    lines.append(f"equal error rates (curves cross): per run at g = {equal_error_threshold(curves, 'run'):.2f}, "
+                 f"per gait at g = {equal_error_threshold(curves, 'gait'):.2f}")
     return "\n".join(lines)
 
 

@@ -95,3 +95,14 @@ def test_calibration_in_the_simulator(tmp_path):
     for r in records:
         assert len(r.fell) == 1 and len(r.long_fell) == 1
         assert all(m is None or (math.isfinite(m) and m >= 0) for m in r.min_regularity)
+
+
+def test_equal_error_threshold():
+    c = {"thresholds": np.array([0.0, 0.5, 1.0]),
+         "run_stable_rejected": np.array([0.0, 0.1, 0.6]),
+         "run_unstable_accepted": np.array([0.5, 0.3, 0.0])}
+    # d = -0.5, -0.2, 0.6 -> crossing between 0.5 and 1.0 at 0.5 + 0.5 * 0.2 / 0.8
+    assert cal.equal_error_threshold(c, "run") == pytest.approx(0.625)
+    c["run_stable_rejected"] = np.zeros(3)
+    c["run_unstable_accepted"] = np.ones(3)
+    assert math.isnan(cal.equal_error_threshold(c, "run"))
