@@ -240,7 +240,8 @@ class TrialRunner:
     period (one physics step, 5 ms, before the control sample's end).
 
     model: compiled scene (default ``load_model()``); its servo gains and floor friction at
-    construction are the nominal values the per-run noise perturbs (and restores after ``run``).
+    construction are the nominal values the per-run noise perturbs (and restores after ``run``),
+    so a model must not be shared by runners that run concurrently (give each worker its own).
     initial_gait: the robot's stable initial
     gait (default ``cpg_gait()`` at ``control_rate``), which every run walks into first and
     returns to; noise: ``NoiseConfig``; control_rate: Hz, the rate of gait samples and of the
