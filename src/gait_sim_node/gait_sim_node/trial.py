@@ -440,7 +440,7 @@ class TrialRunner:
 
     # ------------------------------------------------------------------ running
     #: control samples between vectorised fall checks (without a per-sample callback)
-    FALL_CHECK_EVERY = 10
+    FALL_CHECK_EVERY = 25
 
     def _first_fall(self, blk: np.ndarray) -> tuple[int, str]:
         """First fallen row of a block of recorded sensordata rows (k, reason) or (-1, '')."""
