@@ -28,6 +28,7 @@ from typing import Callable, Optional, Sequence
 
 import mujoco
 import numpy as np
+from scipy.signal import lfilter
 
 from .gait import Gait, cpg_gait, CPGParams
 from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice,
@@ -48,8 +49,12 @@ class NoiseConfig:
     drop_max: m, the robot starts 0..drop_max (uniform) above its resting height and drops onto
         the floor (the feet do not rest exactly the same).
     friction_range: (lo, hi), per-run uniform scale of the floor's sliding friction (contact noise).
-    actuator_std: rad, Gaussian noise added to every control target at every control sample
-        (servo resolution / backlash / tracking noise).
+    actuator_std: rad, std of Gaussian noise added to every control target (servo resolution /
+        backlash / tracking error).
+    actuator_tau: s, correlation time of that noise (first-order low-pass filtered, stationary
+        std = actuator_std). Servo tracking errors wander slowly rather than flicker at the control
+        rate; white noise at 100 Hz would also cost ~8 % simulation speed (solver iterations).
+        0 = white noise.
     kp_std: relative Gaussian spread of each servo's position gain per run (servo-to-servo
         variation); kv is scaled with it.
     """
@@ -59,12 +64,14 @@ class NoiseConfig:
     drop_max: float = 0.002
     friction_range: tuple[float, float] = (0.8, 1.2)
     actuator_std: float = 0.003
+    actuator_tau: float = 0.1
     kp_std: float = 0.03
 
     @classmethod
     def none(cls) -> "NoiseConfig":
         """No noise at all (deterministic runs)."""
-        return cls(0.0, 0.0, 0.0, (1.0, 1.0), 0.0, 0.0)
+        return cls(joint_std=0.0, yaw_std=0.0, drop_max=0.0, friction_range=(1.0, 1.0),
+                   actuator_std=0.0, kp_std=0.0)
 
 
 @dataclass
@@ -418,11 +425,24 @@ class TrialRunner:
         targets = np.concatenate(segs, axis=0)
         phase = np.concatenate(phases)
         if rng is not None and self.noise.actuator_std > 0:
-            targets = targets + rng.normal(0.0, self.noise.actuator_std, targets.shape)
+            targets = targets + self._actuator_noise(rng, targets.shape)
         targets = np.clip(targets, self.ctrl_lo, self.ctrl_hi)
         targets = self._rate_limit(targets, S)
         start = n_idle + n_pre
         return targets, phase, slice(start, start + NC)
+
+    def _actuator_noise(self, rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+        """(N, 25) target noise [rad]: AR(1) y[n] = a y[n-1] + sqrt(1 - a^2) x[n], x ~ N(0, std^2),
+        a = exp(-dt / tau), started from its stationary distribution."""
+        nz = self.noise
+        x = rng.normal(0.0, nz.actuator_std, shape)
+        if nz.actuator_tau <= 0:
+            return x
+        a = math.exp(-1.0 / (self.control_rate * nz.actuator_tau))
+        b = math.sqrt(1.0 - a * a)
+        zi = ((1.0 - b) * x[0])[None, :]   # y[0] = b x[0] + zi = x[0]: stationary start
+        y, _ = lfilter([b], [1.0, -a], x, axis=0, zi=zi)
+        return y
 
     def _rate_limit(self, targets: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Limit target changes to MAX_VELOCITY_RAD_S / control_rate per sample (sequential clip;

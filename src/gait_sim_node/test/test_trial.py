@@ -243,3 +243,11 @@ def test_clip_to_limits_makes_a_valid_gait():
     with pytest.raises(ValueError, match="out-of-limit"):
         validate_gait(m, bad, 100.0)
     validate_gait(m, clip_to_limits(m, bad), 100.0)
+
+
+def test_actuator_noise_has_the_configured_std_and_correlation_time(runner):
+    y = runner._actuator_noise(np.random.default_rng(3), (40000, 25))
+    assert y.std() == pytest.approx(runner.noise.actuator_std, rel=0.05)
+    lag = int(round(runner.noise.actuator_tau * runner.control_rate))   # one correlation time
+    rho = np.mean([np.corrcoef(y[:-lag, j], y[lag:, j])[0, 1] for j in range(25)])
+    assert rho == pytest.approx(np.exp(-1.0), abs=0.05)
