@@ -35,9 +35,11 @@ DEFAULT_CSV = pathlib.Path(os.environ.get("GAIT_SHARED_DIR", pathlib.Path(__file
 
 
 def evaluate(csv: pathlib.Path, seeds: int = 10, playback_speed: float = 1.0, kp: float | None = None,
-             friction: float | None = None, ramp_out_cycles: float = 3.0) -> dict:
+             friction: float | None = None, ramp_out_cycles: float = 3.0,
+             noise: NoiseConfig | None = None) -> dict:
     """Run the motion file ``seeds`` times; ``kp`` [N·m/rad] overrides every servo gain (kv kept),
-    ``friction`` the sliding friction of every geom. Returns the summary dict described above."""
+    ``friction`` the sliding friction of every geom, ``noise`` the run noise (default
+    ``NoiseConfig()``). Returns the summary dict described above."""
     gait = load_motion_file(csv, playback_speed=playback_speed)
     model = load_model()
     if kp is not None:
@@ -46,7 +48,8 @@ def evaluate(csv: pathlib.Path, seeds: int = 10, playback_speed: float = 1.0, kp
     if friction is not None:
         model.geom_friction[:, 0] = friction
     timing = dataclasses.replace(TrialTiming.recorded_walk(), ramp_out_cycles=ramp_out_cycles)
-    runner = TrialRunner(model=model, initial_gait=gait, noise=NoiseConfig(), timing=timing)
+    runner = TrialRunner(model=model, initial_gait=gait, noise=NoiseConfig() if noise is None else noise,
+                         timing=timing)
     walk_falls = stop_falls = 0
     speeds, swings, yaws = [], [], []
     for s in range(seeds):
