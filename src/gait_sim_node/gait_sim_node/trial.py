@@ -52,9 +52,10 @@ class NoiseConfig:
     actuator_std: rad, std of Gaussian noise added to every control target (servo resolution /
         backlash / tracking error).
     actuator_tau: s, correlation time of that noise (first-order low-pass filtered, stationary
-        std = actuator_std). Servo tracking errors wander slowly rather than flicker at the control
-        rate; white noise at 100 Hz would also cost ~8 % simulation speed (solver iterations).
-        0 = white noise.
+        std = actuator_std); 0 (default) = white noise at the control rate. Correlated noise
+        (slowly wandering servo offsets) is the harsher perturbation: with tau = 0.1 s the initial
+        gait's pressure regularity drops from >= 1.1 to ~0.7 and the real Webots walk falls more
+        often; we keep white noise as the default "simulation noise" of the method.
     kp_std: relative Gaussian spread of each servo's position gain per run (servo-to-servo
         variation); kv is scaled with it.
     """
@@ -64,7 +65,7 @@ class NoiseConfig:
     drop_max: float = 0.002
     friction_range: tuple[float, float] = (0.8, 1.2)
     actuator_std: float = 0.003
-    actuator_tau: float = 0.1
+    actuator_tau: float = 0.0
     kp_std: float = 0.03
 
     @classmethod

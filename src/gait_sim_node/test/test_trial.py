@@ -245,9 +245,12 @@ def test_clip_to_limits_makes_a_valid_gait():
     validate_gait(m, clip_to_limits(m, bad), 100.0)
 
 
-def test_actuator_noise_has_the_configured_std_and_correlation_time(runner):
+def test_actuator_noise_has_the_configured_std_and_correlation_time():
+    runner = TrialRunner(noise=NoiseConfig(actuator_tau=0.1))
     y = runner._actuator_noise(np.random.default_rng(3), (40000, 25))
     assert y.std() == pytest.approx(runner.noise.actuator_std, rel=0.05)
+    white = TrialRunner()._actuator_noise(np.random.default_rng(3), (40000, 25))
+    assert abs(np.corrcoef(white[:-1, 0], white[1:, 0])[0, 1]) < 0.03     # default: white
     lag = int(round(runner.noise.actuator_tau * runner.control_rate))   # one correlation time
     rho = np.mean([np.corrcoef(y[:-lag, j], y[lag:, j])[0, 1] for j in range(25)])
     assert rho == pytest.approx(np.exp(-1.0), abs=0.05)

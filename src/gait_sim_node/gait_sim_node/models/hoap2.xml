@@ -25,11 +25,12 @@
     <default class="hoap2">
       <!-- Servo/gear-train figures (our choice; the spec has none: Webots defaults are 0).
            armature 0.01 kg·m² ~ reflected rotor inertia of a small DC motor through a ~1:100
-           harmonic drive; damping 0.2 N·m·s/rad models the gear train's viscous loss (integrated
-           implicitly, free of cost). No frictionloss (Coulomb joint friction): the Webots model
+           harmonic drive; damping 1.0 N·m·s/rad (Menagerie op3: 1.084) models the gear train's
+           viscous loss (integrated implicitly, free of cost); it keeps the sole-pressure signals
+           clean (Eq. 2 regularity of the initial gait >= 1.1 vs 0.6-0.8 at damping 0.2). No frictionloss (Coulomb joint friction): the Webots model
            has none (staticFriction 0), and its 25 extra constraint rows made every step ~35 %
            slower (measured) and the solver iterate more under servo noise. -->
-      <joint type="hinge" damping="0.2" armature="0.01"/>
+      <joint type="hinge" damping="1.0" armature="0.01"/>
       <!-- Position servo: kp 60 N·m/rad (a 0.15 rad error saturates the 9 N·m spec maxTorque),
            kv 0.8 N·m·s/rad for near-critical damping of a leg (I ~ 0.015 kg·m² incl. armature).
            forcerange = spec maxTorque ±9 N·m. ctrlrange inherits the joint range. The spec's
