@@ -1,30 +1,41 @@
 #!/usr/bin/env python3
 """Simulator throughput: bare ``mujoco.mj_step`` vs trial execution vs a trial through the node.
 
-    . ./env.sh && python benchmarks/bench_sim.py [--repetitions 3] [--cycles 5] [--publish-rate 100]
+    . ./env.sh && python benchmarks/bench_sim.py [--repetitions 2] [--rounds 3] [--cycles 5]
 
-Measured in one process, one after the other, on the same workload: the initial (CPG) gait's
-``--cycles`` cycles executed ``--repetitions`` times with the trial runner's schedule (stand,
-walk in, blend, cycles, blend out, stand), i.e. the same control targets everywhere:
+Measured in one process on the same workload: the initial (CPG) gait's ``--cycles`` cycles
+executed ``--repetitions`` times with the trial runner's schedule (stand, walk in, blend, cycles,
+blend out, stand), i.e. the same control targets everywhere:
 
-1. bare: ``mujoco.mj_step(model, data, nstep)`` per control sample with ``data.ctrl`` set from the
-   precomputed targets, nothing else (the physics alone);
-2. trial: ``TrialRunner.run`` (noise, fall detection, recording; no ``on_sample``);
-3. node: a ``SimNode`` in a MultiThreadedExecutor serving the same trial as an ExecuteGait goal
-   while publishing joint_states and foot_pressure at ``--publish-rate`` Hz, with a subscriber
-   node in the same process counting every message (wall time from sending the goal to the
-   result).
+1. bare:    ``mujoco.mj_step(model, data, nstep)`` per control sample with ``data.ctrl`` set from
+            the precomputed targets, nothing else (the physics alone);
+2. trial:   ``TrialRunner.run`` (noise, fall detection, recording; no ``on_sample``);
+3. node-0:  a ``SimNode`` in a MultiThreadedExecutor serving the same trial as an ExecuteGait
+            goal, publishing joint_states + foot_pressure at ``--publish-rate`` Hz, nobody
+            subscribed (wall time from sending the goal to the result);
+4. node:    the same with a subscriber counting every message in ANOTHER process;
+5. node-in: the same with the counting subscriber in the node's own process and executor (it
+            shares the GIL with the simulation, as the nodes of ``graph`` do).
 
-Printed: physics steps per second of each, the ratios trial/bare and node/bare (targets 0.9 and
-0.7) and the real-time factor (simulated seconds per wall second) of each. Steps are counted from
-what was actually simulated (a run aborted by a fall counts only its executed samples).
+The variants run in interleaved rounds and the best round of each is reported (on a shared
+machine other processes only slow a measurement down), with the median beside it. Printed:
+physics steps per second, the ratios to bare (targets: trial >= 0.9, node >= 0.7) and the
+real-time factor (simulated seconds per wall second). Steps are counted from what was actually
+simulated (a run aborted by a fall counts only its executed samples).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
+
+# A ROS domain of our own (before rclpy is imported; the subscriber process inherits it): other
+# graphs on this machine must neither answer our goals nor subscribe to our topics (each extra
+# reader costs the publisher), so the numbers are the node's alone.
+os.environ.setdefault("ROS_DOMAIN_ID", str(102 + os.getpid() % 100))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import mujoco
 import numpy as np
@@ -101,12 +112,13 @@ rclpy.shutdown()
 
 
 def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: float, noise: float,
-                     external_subscriber: bool = False):
+                     external_subscriber: bool = False, no_subscriber: bool = False):
     """(steps/s, sim s, steps, falls, joint_states received, foot_pressure received, published fp).
 
     The counting subscriber lives in this process (same executor as the node: it competes with
     the simulation for the GIL, as the nodes of ``graph`` do) or, with ``external_subscriber``,
-    in a separate process (the node's own cost: publishing + executor).
+    in a separate process (the node's own cost: publishing + executor); ``no_subscriber``:
+    nobody listens (publishing into the void: the node's floor cost).
     """
     import subprocess
     import sys
@@ -142,7 +154,7 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
         if msg.run_end and msg.phase == FootPressure.PHASE_IDLE:
             closed.set()
 
-    if not external_subscriber:
+    if not external_subscriber and not no_subscriber:
         sub.create_subscription(JointState, "joint_states", on_js, qos_profile_sensor_data)
         sub.create_subscription(FootPressure, "foot_pressure", on_fp, FOOT_PRESSURE_QOS)
     client = ActionClient(sub, ExecuteGait, "execute_gait")
@@ -174,6 +186,8 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
         if proc is not None:
             js_n, fp_n = (int(x) for x in proc.communicate(timeout=180)[0].split())
             counts.update(js=js_n, fp=fp_n)
+        elif no_subscriber:
+            pass
         else:
             closed.wait(30.0)         # count what the subscriber received, late ones included
             time.sleep(0.5)
@@ -218,30 +232,34 @@ def main(argv=None) -> int:
     # Interleaved rounds, best of each: on a shared machine other processes only ever slow a
     # measurement down, so the fastest round is the least disturbed one (the ratios compare
     # like with like); the median is printed too.
-    rates = {"bare": [], "trial": [], "node": [], "node-in": []}
+    rates = {"bare": [], "trial": [], "node-0": [], "node": [], "node-in": []}
     info = {}
     for r in range(args.rounds):
         b, _, b_n = bare_steps_per_s(runner, candidate, args.repetitions)
         rates["bare"].append(b)
         t, _, t_n, t_f = trial_steps_per_s(runner, candidate, args.repetitions, args.seed)
         rates["trial"].append(t)
+        z, _, z_n, z_f, _, _, _ = node_steps_per_s(
+            args.cycles, args.repetitions, args.seed, args.publish_rate, args.noise, no_subscriber=True)
+        rates["node-0"].append(z)
         n, _, n_n, n_f, n_js, n_fp, n_pub = node_steps_per_s(
             args.cycles, args.repetitions, args.seed, args.publish_rate, args.noise, external_subscriber=True)
         rates["node"].append(n)
         i, _, i_n, i_f, i_js, i_fp, _ = node_steps_per_s(
             args.cycles, args.repetitions, args.seed, args.publish_rate, args.noise, external_subscriber=False)
         rates["node-in"].append(i)
-        info = dict(steps={"bare": b_n, "trial": t_n, "node": n_n, "node-in": i_n},
-                    falls={"bare": "-", "trial": t_f, "node": n_f, "node-in": i_f},
+        info = dict(steps={"bare": b_n, "trial": t_n, "node-0": z_n, "node": n_n, "node-in": i_n},
+                    falls={"bare": "-", "trial": t_f, "node-0": z_f, "node": n_f, "node-in": i_f},
                     n_pub=n_pub, ext=(n_fp, n_js), inp=(i_fp, i_js))
         print(f"round {r + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.0f}" for k, v in rates.items())
               + " steps/s", flush=True)
 
     dt = runner.model.opt.timestep
     best = {k: max(v) for k, v in rates.items()}
-    notes = {"node": "counting subscriber in another process (the node's own cost)",
+    notes = {"node-0": "node publishing, no subscriber (floor cost of the node path)",
+             "node": "counting subscriber in another process (the node's own cost)",
              "node-in": "counting subscriber in the node's process and executor (GIL shared, as in `graph`)"}
-    print(f"\nmodel timestep {dt * 1e3:g} ms, control {runner.control_rate:g} Hz ({runner.nstep} steps/sample); "
+    print(f"\nROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; model timestep {dt * 1e3:g} ms, control {runner.control_rate:g} Hz ({runner.nstep} steps/sample); "
           f"workload per measurement: {args.repetitions} runs x ({args.cycles} cycles of the CPG gait + "
           f"blend/stand), noise x{args.noise:g}; best of {args.rounds} interleaved rounds")
     print(f"{'':8s} {'steps/s':>9s} {'median':>9s} {'ratio':>6s} {'RTF':>6s} {'steps':>6s} {'falls':>5s}")
