@@ -257,7 +257,7 @@ def main(argv=None) -> int:
     dt = runner.model.opt.timestep
     best = {k: max(v) for k, v in rates.items()}
     notes = {"node-0": "node publishing, no subscriber (floor cost of the node path)",
-             "node": "counting subscriber in another process (the node's own cost)",
+             "node": "counting subscriber in another process (competes for the 2 cores)",
              "node-in": "counting subscriber in the node's process and executor (GIL shared, as in `graph`)"}
     print(f"\nROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; model timestep {dt * 1e3:g} ms, control {runner.control_rate:g} Hz ({runner.nstep} steps/sample); "
           f"workload per measurement: {args.repetitions} runs x ({args.cycles} cycles of the CPG gait + "
