@@ -2,8 +2,8 @@
 
 Starts ``--workers`` gait_sim_node workers (namespace ``/`` for one worker, ``/sim0``,
 ``/sim1``, ... for a pool), the mocap preprocessor (the built-in normative human reference,
-or ``--reference FILE...``), the stability monitor and the OptimizeGait action server, all in
-one MultiThreadedExecutor, and keeps them up until Ctrl-C (or SIGTERM), then shuts every node
+or ``--reference FILE...``), the stability monitor, the run recorder and the OptimizeGait action
+server, in one process (an executor per node, see GraphExecutors), and keeps them up until Ctrl-C (or SIGTERM), then shuts every node
 down cleanly (an optimisation in progress is closed and its bag finalised).
 
 There is no ros2 launch on PyPI-only machines; this launcher is also the reference for a
@@ -38,7 +38,90 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g of the stability monitor")
     p.add_argument("--bag-dir", default="", help="where optimisation runs are recorded (default: bags/)")
     p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = simulate as fast as possible")
+    p.add_argument("--joint-states-rate", type=float, default=25.0,
+                   help="Hz (sim time) of the workers' /joint_states (foot pressures stay at 100 Hz); "
+                        "0 = the pressure rate. 25 keeps the one-process graph fast")
     return p
+
+
+#: Nodes whose callbacks block (action execute callbacks run a whole trial / optimisation)
+#: and must still serve cancels and results meanwhile: they get a small thread pool.
+BLOCKING_NODE_NAMES = ("gait_sim", "gait_optimizer")
+
+
+class GraphExecutors:
+    """Spin each node of the graph with an executor of its own, each in its own thread.
+
+    Why not one executor for all: rclpy's MultiThreadedExecutor costs about 1-2 ms of GIL time
+    per callback with many entities, and the samples of /foot_pressure and /joint_states are
+    one callback each (the monitor, the recorder), so one shared executor slows the whole graph
+    several-fold. A SingleThreadedExecutor per streaming node keeps each wait set small; the
+    nodes whose action callbacks block get a MultiThreadedExecutor of three threads.
+    """
+
+    def __init__(self, nodes, context=None):
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        self.nodes = list(nodes)
+        self.executors = []
+        for node in self.nodes:
+            if node.get_name() in BLOCKING_NODE_NAMES:
+                ex = MultiThreadedExecutor(num_threads=3, context=context or node.context)
+            else:
+                ex = SingleThreadedExecutor(context=context or node.context)
+            ex.add_node(node)
+            self.executors.append(ex)
+        self.threads = []
+        self.errors = []
+
+    def _spin(self, executor):
+        try:
+            executor.spin()
+        except Exception as exc:  # ExternalShutdownException at shutdown, or a node's bug
+            from rclpy.executors import ExternalShutdownException
+            if not isinstance(exc, ExternalShutdownException):
+                self.errors.append(exc)
+                import traceback
+                traceback.print_exc()
+
+    def start(self) -> "GraphExecutors":
+        import threading
+        for node, ex in zip(self.nodes, self.executors):
+            t = threading.Thread(target=self._spin, args=(ex,), name=f"spin:{node.get_name()}", daemon=True)
+            t.start()
+            self.threads.append(t)
+        return self
+
+    def alive(self) -> bool:
+        return all(t.is_alive() for t in self.threads)
+
+    def shutdown(self, timeout_s: float = 5.0) -> None:
+        for node in self.nodes:
+            stop = getattr(node, "stop", None) if node.get_name() == "run_recorder" else None
+            if stop is not None:
+                stop()
+        for ex in self.executors:
+            ex.shutdown(timeout_sec=timeout_s)
+        for t in self.threads:
+            t.join(timeout=timeout_s)
+        for node in self.nodes:
+            node.destroy_node()
+
+
+def spin_nodes(nodes) -> None:
+    """Spin ``nodes`` (see GraphExecutors) until Ctrl-C / SIGTERM, then shut down cleanly."""
+    import time
+
+    import rclpy
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    runner = GraphExecutors(nodes).start()
+    try:
+        while rclpy.ok() and runner.alive():
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        runner.shutdown()
+        rclpy.try_shutdown()
 
 
 def make_nodes(args, context=None) -> list:
@@ -46,9 +129,10 @@ def make_nodes(args, context=None) -> list:
     from rclpy.parameter import Parameter
 
     from gait_optimizer_node.optimizer_node import OptimizerNode
+    from gait_optimizer_node.recorder_node import RunRecorder
     from gait_sim_node.sim_node import SimNode
     from mocap_preprocessor_node.preprocessor_node import PreprocessorNode
-    from stability_monitor_node.monitor_node import StabilityMonitorNode
+    from stability_monitor_node.monitor_node import StabilityMonitor
 
     namespaces = worker_namespaces(args.workers)
     common = {"context": context} if context is not None else {}
@@ -59,17 +143,19 @@ def make_nodes(args, context=None) -> list:
             Parameter("seed", value=int(args.seed) + 1000 * k),
             Parameter("noise", value=float(args.noise)),
             Parameter("real_time_factor", value=float(args.real_time_factor)),
+            Parameter("joint_states_rate", value=float(args.joint_states_rate)),
         ], **common))
-    nodes.append(PreprocessorNode(parameter_overrides=[
-        Parameter("input_files", value=list(args.reference) or [""]),
-        Parameter("format", value=args.format),
-        Parameter("cycles", value=int(args.cycles)),
-    ], **common))
-    nodes.append(StabilityMonitorNode(parameter_overrides=[
+    # [""] = no file (the built-in reference): an empty list would be typed BYTE_ARRAY by rclpy.
+    pre_params = [Parameter("format", value=args.format), Parameter("cycles", value=int(args.cycles)),
+                  Parameter("input_files", value=list(args.reference) or [""])]
+    nodes.append(PreprocessorNode(parameter_overrides=pre_params, **common))
+    nodes.append(StabilityMonitor(parameter_overrides=[
         Parameter("threshold", value=float(args.threshold)),
         Parameter("sim_namespaces", value=namespaces),
     ], **common))
-    nodes.append(OptimizerNode(parameter_overrides=[
+    recorder = RunRecorder(parameter_overrides=[Parameter("sim_namespaces", value=namespaces)], **common)
+    nodes.append(recorder)
+    nodes.append(OptimizerNode(recorder=recorder, parameter_overrides=[
         Parameter("sim_namespaces", value=namespaces),
         Parameter("bag_dir", value=args.bag_dir),
     ], **common))
@@ -78,7 +164,6 @@ def make_nodes(args, context=None) -> list:
 
 def main(argv=None) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.utilities import remove_ros_args
 
     args = build_parser().parse_args(remove_ros_args(sys.argv if argv is None else ["graph", *argv])[1:])
@@ -88,30 +173,15 @@ def main(argv=None) -> int:
         print(f"graph: {exc}", file=sys.stderr)
         return 2
     rclpy.init()
-    # SIGTERM (kill, CI, a supervisor) shuts down like Ctrl-C: bags are closed, nodes destroyed.
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
-    nodes = []
-    executor = None
     try:
         nodes = make_nodes(args)
-        executor = MultiThreadedExecutor(num_threads=2 * len(nodes) + 2)
-        for node in nodes:
-            executor.add_node(node)
-        nodes[-1].get_logger().info(f"graph up: {len(nodes)} nodes; send goals with "
-                                    "`ros2 run gait_optimizer_node optimize`; Ctrl-C to stop")
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for node in reversed(nodes):
-            stop = getattr(node, "_stop_recording", None)
-            if stop is not None:
-                stop()
-        if executor is not None:
-            executor.shutdown(timeout_sec=5.0)
-        for node in nodes:
-            node.destroy_node()
+    except Exception as exc:
+        print(f"graph: cannot start: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
+        return 1
+    nodes[-1].get_logger().info(f"graph up: {len(nodes)} nodes; send goals with "
+                                "`ros2 run gait_optimizer_node optimize`; Ctrl-C to stop")
+    spin_nodes(nodes)
     return 0
 
 

@@ -23,18 +23,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
+from action_msgs.msg import GoalStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
-from gait_interfaces.msg import FootPressure, OptimizationProgress, StabilityVerdict
+from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
 from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
 from gait_optimizer_node.goals import GoalError, resolve_goal
 
@@ -65,7 +63,8 @@ def default_bag_dir() -> pathlib.Path:
 
 
 class OptimizerNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, recorder=None, **kwargs):
+        """``recorder``: the graph's RunRecorder node; None = make one (spun by ``main``)."""
         super().__init__("gait_optimizer", **kwargs)
         self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
             description="namespaces of the gait_sim_node workers ('' = root); one execute_gait server each"))
@@ -73,8 +72,6 @@ class OptimizerNode(Node):
             description="where runs are recorded (default: $GAIT_PROJECT_ROOT/bags or ./bags)"))
         self.declare_parameter("verdict_timeout_s", 60.0, ParameterDescriptor(
             description="wall seconds to wait for a trial's /stability_verdict after its ExecuteGait result"))
-        self.declare_parameter("record_joint_states", True, ParameterDescriptor(
-            description="record <ns>/joint_states of every worker (large) besides the pressures and verdicts"))
         namespaces = list(self.get_parameter("sim_namespaces").value) or [""]
         self._namespaces = [ns.rstrip("/") for ns in namespaces]
         if len(set(self._namespaces)) != len(self._namespaces):
@@ -90,8 +87,14 @@ class OptimizerNode(Node):
         self._robot_gait: JointTrajectory | None = None
         self._human_reference: JointTrajectory | None = None
         self._verdicts: dict[str, StabilityVerdict] = {}
-        self._recorder = None
         self._busy = False
+        if recorder is None:
+            from rclpy.parameter import Parameter
+
+            from gait_optimizer_node.recorder_node import RunRecorder
+            recorder = RunRecorder(context=self.context, parameter_overrides=[
+                Parameter("sim_namespaces", value=self._namespaces or [""])])
+        self.recorder = recorder
 
         self.create_subscription(JointTrajectory, "/robot_gait", self._on_robot_gait, LATCHED_QOS,
                                  callback_group=self._cb)
@@ -99,7 +102,6 @@ class OptimizerNode(Node):
                                  callback_group=self._cb)
         self.create_subscription(StabilityVerdict, "/stability_verdict", self._on_verdict, VERDICT_QOS,
                                  callback_group=self._cb)
-        self._record_subscriptions()
         self._progress_pub = self.create_publisher(OptimizationProgress, "/optimization_progress", VERDICT_QOS)
         self._workers = [ActionClient(self, ExecuteGait, f"{ns}/execute_gait", callback_group=self._cb)
                          for ns in self._namespaces]
@@ -114,34 +116,15 @@ class OptimizerNode(Node):
     def _on_robot_gait(self, msg):
         with self._lock:
             self._robot_gait = msg
-        self._record("/robot_gait", "trajectory_msgs/msg/JointTrajectory", serialize_message(msg))
 
     def _on_human_reference(self, msg):
         with self._lock:
             self._human_reference = msg
-        self._record("/human_reference", "trajectory_msgs/msg/JointTrajectory", serialize_message(msg))
 
     def _on_verdict(self, msg: StabilityVerdict):
-        self._record("/stability_verdict", "gait_interfaces/msg/StabilityVerdict", serialize_message(msg))
         if msg.repetition == -1:
             with self._lock:
                 self._verdicts[msg.trial_id] = msg
-
-    def _record_subscriptions(self):
-        topics = [("foot_pressure", FootPressure, "gait_interfaces/msg/FootPressure")]
-        if self.get_parameter("record_joint_states").value:
-            topics.append(("joint_states", JointState, "sensor_msgs/msg/JointState"))
-        qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
-        for ns in self._namespaces:
-            for name, cls, type_name in topics:
-                topic = f"{ns}/{name}"
-                self.create_subscription(cls, topic, lambda data, t=topic, ty=type_name: self._record(t, ty, data),
-                                         qos, callback_group=self._cb, raw=True)
-
-    def _record(self, topic: str, msgtype: str, data: bytes):
-        recorder = self._recorder
-        if recorder is not None:
-            recorder.write(topic, msgtype, data, self.get_clock().now().nanoseconds)
 
     # ---- goals --------------------------------------------------------------------------
     def _on_goal(self, goal: OptimizeGait.Goal):
@@ -185,25 +168,14 @@ class OptimizerNode(Node):
                 self._busy = False
 
     # ---- recording ----------------------------------------------------------------------
-    def _start_recording(self, run_name: str):
-        from gait_optimizer_node.recording import BagRecorder
+    def _start_recording(self, run_name: str) -> pathlib.Path:
         path = self._bag_dir / run_name
         if path.exists():
             path = self._bag_dir / f"{run_name}_{_dt.datetime.now():%H%M%S%f}"
-        recorder = BagRecorder(path)
-        with self._lock:
-            latched = [(t, m) for t, m in (("/robot_gait", self._robot_gait),
-                                           ("/human_reference", self._human_reference)) if m is not None]
-        stamp = self.get_clock().now().nanoseconds
-        for topic, msg in latched:
-            recorder.write(topic, "trajectory_msgs/msg/JointTrajectory", serialize_message(msg), stamp)
-        self._recorder = recorder
-        return path
+        return self.recorder.start(path)
 
     def _stop_recording(self):
-        recorder, self._recorder = self._recorder, None
-        if recorder is not None:
-            recorder.close()
+        self.recorder.stop()
 
     # ---- candidate evaluation on the worker pool ------------------------------------------
     def evaluate_gaits(self, gaits: list[JointTrajectory], trial_ids: list[str], repetitions: int,
@@ -240,7 +212,12 @@ class OptimizerNode(Node):
                     state["handle"] = handle
                     state["result"] = handle.get_result_async()
                 if state["result"] is not None and state["result"].done():
-                    res = state["result"].result().result
+                    wrapped = state["result"].result()
+                    res = wrapped.result
+                    if wrapped.status != GoalStatus.STATUS_SUCCEEDED:
+                        # A simulator failure is not a stability verdict: stop with its reason.
+                        raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} did not execute trial "
+                                           f"{trial_ids[k]} (status {wrapped.status}): {res.message}")
                     if state["t_result"] is None:
                         state["t_result"] = time.monotonic()
                     with self._lock:
@@ -264,7 +241,6 @@ class OptimizerNode(Node):
     def publish_progress(self, msg: OptimizationProgress):
         msg.header.stamp = self.get_clock().now().to_msg()
         self._progress_pub.publish(msg)
-        self._record("/optimization_progress", "gait_interfaces/msg/OptimizationProgress", serialize_message(msg))
 
     @property
     def worker_count(self) -> int:
@@ -272,21 +248,10 @@ class OptimizerNode(Node):
 
 
 def main(args=None):
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from gait_optimizer_node.graph import spin_nodes
     rclpy.init(args=args)
     node = OptimizerNode()
-    executor = MultiThreadedExecutor(num_threads=4 + node.worker_count)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node._stop_recording()
-        executor.shutdown()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    spin_nodes([node.recorder, node])
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ Why not the plain ``rosbags.rosbag2.Writer``: it keeps every message in one open
 transaction and writes ``metadata.yaml`` only in ``close()``, so a killed process leaves an
 empty, unreadable bag. :class:`BagRecorder` commits the transaction and rewrites
 ``metadata.yaml`` (atomically, by rename) every ``flush_interval_s``; after SIGKILL the bag
-holds every message up to the last flush and opens normally. (This touches the writer's
+opens normally and lists every message up to the last flush (the storage may hold the few
+committed in the instant before the kill too). (This touches the writer's
 storage connection, ``writer.storage.conn``: pinned rosbags 0.11.9, covered by tests.)
 """
 from __future__ import annotations
@@ -16,12 +17,11 @@ import pathlib
 import threading
 import time
 from dataclasses import dataclass
-from io import StringIO
 from typing import Iterator
 
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from ruamel.yaml import YAML
+import yaml
 
 #: QoS written into the bag's metadata: latched topics must be replayed transient-local.
 LATCHED_TOPIC_SUFFIXES = ("robot_gait", "human_reference")
@@ -53,66 +53,121 @@ def make_typestore():
 class BagRecorder:
     """Thread-safe, crash-safe rosbag2 (sqlite3) writer for serialized CDR messages.
 
-    ``write(topic, msgtype, cdr_bytes, stamp_ns)``; ``msgtype`` like ``sensor_msgs/msg/JointState``.
+    ``write(topic, msgtype, cdr_bytes, stamp_ns)`` from any thread; ``msgtype`` like
+    ``sensor_msgs/msg/JointState``. One writer thread owns the sqlite connection (sqlite
+    objects may only be used by the thread that made them) and does the disk I/O, so
+    executor threads only enqueue.
     """
 
+    _STOP = object()
+
     def __init__(self, path: str | pathlib.Path, flush_interval_s: float = 1.0, typestore=None):
+        import queue
         self.path = pathlib.Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.exists():
+            raise FileExistsError(f"bag {self.path} exists already")
         self._typestore = typestore or make_typestore()
-        self._writer = Writer(self.path, version=8)
-        self._writer.open()
-        self._connections: dict[tuple[str, str], object] = {}
-        self._lock = threading.Lock()
         self._flush_interval_s = flush_interval_s
-        self._last_flush = 0.0
+        self._queue: "queue.Queue" = queue.Queue()
         self._closed = False
-        self.flush()
+        self._error: BaseException | None = None
+        self._count = 0
+        opened = threading.Event()
+        self._thread = threading.Thread(target=self._loop, args=(opened,), name=f"bag:{self.path.name}",
+                                        daemon=True)
+        self._thread.start()
+        opened.wait()
+        if self._error is not None:
+            raise self._error
 
     @property
     def message_count(self) -> int:
-        return sum(self._writer.counts.values())
+        """Messages written to the storage so far."""
+        return self._count
 
-    def _connection(self, topic: str, msgtype: str):
-        key = (topic, msgtype)
-        conn = self._connections.get(key)
-        if conn is None:
-            qos = self._latched_qos() if topic.endswith(LATCHED_TOPIC_SUFFIXES) else ()
-            conn = self._writer.add_connection(topic, msgtype, typestore=self._typestore,
-                                               offered_qos_profiles=qos)
-            self._connections[key] = conn
-        return conn
+    def write(self, topic: str, msgtype: str, data: bytes, stamp_ns: int) -> None:
+        if self._closed:
+            return
+        if self._error is not None:
+            raise RuntimeError(f"bag writer {self.path} failed: {self._error}")
+        self._queue.put((topic, msgtype, bytes(data), int(stamp_ns)))
+
+    def flush(self) -> None:
+        """Commit every message written so far and rewrite metadata.yaml to match (blocks)."""
+        if self._closed:
+            return
+        done = threading.Event()
+        self._queue.put(done)
+        done.wait()
+
+    def close(self) -> None:
+        """Write the remaining messages, finalise the bag (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(self._STOP)
+        self._thread.join()
+
+    # ---- the writer thread ---------------------------------------------------------------
+    def _loop(self, opened: threading.Event) -> None:
+        import queue
+        try:
+            writer = Writer(self.path, version=8)
+            writer.open()
+        except BaseException as exc:  # reported to the constructor
+            self._error = exc
+            opened.set()
+            return
+        connections: dict[tuple[str, str], object] = {}
+        last_flush = time.monotonic()
+        self._flush_metadata(writer)
+        opened.set()
+        while True:
+            try:
+                item = self._queue.get(timeout=self._flush_interval_s)
+            except queue.Empty:
+                item = None
+            try:
+                if item is self._STOP:
+                    writer.close()
+                    return
+                if isinstance(item, threading.Event):
+                    self._flush_metadata(writer)
+                    last_flush = time.monotonic()
+                    item.set()
+                    continue
+                if item is not None:
+                    topic, msgtype, data, stamp = item
+                    key = (topic, msgtype)
+                    conn = connections.get(key)
+                    if conn is None:
+                        qos = self._latched_qos() if topic.endswith(LATCHED_TOPIC_SUFFIXES) else ()
+                        conn = connections[key] = writer.add_connection(
+                            topic, msgtype, typestore=self._typestore, offered_qos_profiles=qos)
+                    writer.write(conn, stamp, data)
+                    self._count += 1
+                if time.monotonic() - last_flush >= self._flush_interval_s:
+                    self._flush_metadata(writer)
+                    last_flush = time.monotonic()
+            except BaseException as exc:  # keep the bag consistent up to the last flush
+                self._error = exc
+                if isinstance(item, threading.Event):
+                    item.set()
+                if item is self._STOP:
+                    return
 
     @staticmethod
     def _latched_qos():
-        from rosbags.rosbag2.metadata import Qos  # noqa: F401  (type only)
-        from rosbags.interfaces import ConnectionExtRosbag2  # noqa: F401
-        from rosbags.rosbag2.enums import (QosDurability, QosHistory, QosLiveliness,
-                                           QosReliability)
-        from rosbags.rosbag2.metadata import QosTime
-        inf = QosTime(sec=2147483647, nsec=4294967295)
-        return [Qos(history=QosHistory.KEEP_LAST, depth=1, reliability=QosReliability.RELIABLE,
-                    durability=QosDurability.TRANSIENT_LOCAL, deadline=inf, lifespan=inf,
-                    liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=inf,
-                    avoid_ros_namespace_conventions=False)]
+        from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                        QosReliability, QosTime)
+        inf = QosTime(2147483647, 4294967295)
+        return [Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+                    inf, inf, QosLiveliness.AUTOMATIC, inf, avoid_ros_namespace_conventions=False)]
 
-    def write(self, topic: str, msgtype: str, data: bytes, stamp_ns: int) -> None:
-        with self._lock:
-            if self._closed:
-                return
-            self._writer.write(self._connection(topic, msgtype), int(stamp_ns), data)
-            if time.monotonic() - self._last_flush >= self._flush_interval_s:
-                self._flush_locked()
-
-    def flush(self) -> None:
-        """Commit every message written so far and rewrite metadata.yaml to match."""
-        with self._lock:
-            if not self._closed:
-                self._flush_locked()
-
-    def _flush_locked(self) -> None:
-        self._writer.storage.conn.commit()
-        w = self._writer
+    def _flush_metadata(self, w) -> None:
+        """Commit the open transaction; write metadata.yaml describing exactly what is committed."""
+        w.storage.conn.commit()
         count = sum(w.counts.values())
         start = w.min_timestamp if count else 0
         duration = max(0, w.max_timestamp - w.min_timestamp) if count else 0
@@ -139,21 +194,12 @@ class BagRecorder:
             "custom_data": None,
             "ros_distro": "jazzy",
         }
-        yaml = YAML(typ="safe")
-        yaml.default_flow_style = False
-        text = StringIO()
-        yaml.dump({"rosbag2_bagfile_information": info}, text)
+        # PyYAML's C dumper: a short window between the commit and the metadata rename.
+        text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
+                         default_flow_style=False)
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(text.getvalue())
+        tmp.write_text(text)
         tmp.replace(self.path / "metadata.yaml")
-        self._last_flush = time.monotonic()
-
-    def close(self) -> None:
-        with self._lock:
-            if self._closed:
-                return
-            self._closed = True
-            self._writer.close()
 
     def __enter__(self):
         return self

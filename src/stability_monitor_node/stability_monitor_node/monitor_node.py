@@ -7,7 +7,9 @@ Subscribes, for every simulator worker namespace ``ns`` in the parameter ``sim_n
   protocol in :mod:`stability_monitor_node.tracker` (a run ends at ``run_end``; a sample with
   ``phase == PHASE_IDLE`` and ``run_end`` closes trial ``trial_id`` and its ``repetition`` is
   the number of runs). Each namespace has its own tracker, so parallel workers never mix.
-- ``<ns>/joint_states`` (sensor_msgs/JointState): divergence guard. A non-finite joint position
+- ``<ns>/joint_states`` (sensor_msgs/JointState, only with ``watch_joint_states``; off by default
+  because the simulator already reports falls and every callback costs GIL time in a one-process
+  graph): divergence guard. A non-finite joint position
   or velocity while a run is open marks that run fallen ("simulation diverged"). (Whether the
   robot fell is otherwise the simulator's call, from the torso pose the topics do not carry; it
   arrives as FootPressure.fell.)
@@ -88,7 +90,11 @@ class StabilityMonitor(Node):
         namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
         if len(set(namespaces)) != len(namespaces):
             raise ValueError(f"sim_namespaces has duplicates: {namespaces}")
+        self.declare_parameter("watch_joint_states", False, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="also subscribe <ns>/joint_states as a divergence guard (costs a callback per sample)"))
         depth = int(self.get_parameter("queue_depth").value)
+        watch_joints = bool(self.get_parameter("watch_joint_states").value)
 
         self._trackers: dict[str, TrialTracker] = {}
         self._pub = self.create_publisher(StabilityVerdict, "/stability_verdict", VERDICT_QOS)
@@ -97,8 +103,9 @@ class StabilityMonitor(Node):
             self._trackers[ns] = TrialTracker(n_cycles=cycles, threshold=threshold)
             self.create_subscription(FootPressure, f"{ns}/foot_pressure",
                                      lambda m, ns=ns: self._on_pressure(ns, m), qos)
-            self.create_subscription(JointState, f"{ns}/joint_states",
-                                     lambda m, ns=ns: self._on_joint_state(ns, m), qos)
+            if watch_joints:
+                self.create_subscription(JointState, f"{ns}/joint_states",
+                                         lambda m, ns=ns: self._on_joint_state(ns, m), qos)
         self.verdicts_published = 0
         self.get_logger().info(
             f"judging {[f'{ns}/foot_pressure' for ns in namespaces]}: g={threshold:g}, "

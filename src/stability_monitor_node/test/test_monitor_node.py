@@ -142,7 +142,7 @@ def test_two_workers_interleaved_streams_do_not_mix(harness, streams):
 
 
 def test_nonfinite_joint_state_marks_run_fallen(harness, streams):
-    h = harness()
+    h = harness(watch_joint_states=True)
     s = streams.trial_samples("nan", ["regular"], np.random.default_rng(3))
     h.publish(s[:200])
     h.spin(h.executor, lambda: False, 0.3)
