@@ -53,9 +53,9 @@ class NoiseConfig:
         backlash / tracking error).
     actuator_tau: s, correlation time of that noise (first-order low-pass filtered, stationary
         std = actuator_std); 0 (default) = white noise at the control rate. Correlated noise
-        (slowly wandering servo offsets) is the harsher perturbation: with tau = 0.1 s the initial
-        gait's pressure regularity drops from >= 1.1 to ~0.7 and the real Webots walk falls more
-        often; we keep white noise as the default "simulation noise" of the method.
+        (slowly wandering servo offsets) is the harsher perturbation for the pressure signals
+        (measured at joint damping 0.2: the initial gait's regularity fell from ~0.8 to ~0.7);
+        we keep white noise as the default "simulation noise" of the method.
     kp_std: relative Gaussian spread of each servo's position gain per run (servo-to-servo
         variation); kv is scaled with it.
     """

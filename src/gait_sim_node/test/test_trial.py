@@ -195,10 +195,10 @@ def test_candidate_with_joint_subset_is_completed_from_initial(runner):
 
 def test_real_webots_walk_walks_in_the_model(shared_dir):
     """Fidelity check (gait_sim_node.fidelity): the real robot's walk, accepted as the initial
-    gait and played from its own first line at 0.9x speed, walks all five of its cycles without
+    gait and played as recorded from its own first line, walks all five of its cycles without
     falling and covers ground at roughly its Webots pace (~0.2 m per 2.5 s cycle)."""
     from gait_sim_node.fidelity import evaluate
-    r = evaluate(shared_dir / "hoap2" / "webots_walk_part.csv", seeds=3, playback_speed=0.9)
+    r = evaluate(shared_dir / "hoap2" / "webots_walk_part.csv", seeds=3, playback_speed=1.0)
     assert r["walk_falls"] == 0, r
     assert 0.04 < r["speed"] < 0.1, r
     assert r["swing"] > 0.03, r             # the real walk sways strongly too
