@@ -40,3 +40,26 @@ def test_unimplemented_verb_is_explained():
         pytest.skip("a real ros2cli is installed")
     proc = _ros2("launch", "x", "y")
     assert proc.returncode == 2 and "not implemented" in proc.stderr
+
+
+def test_sigint_to_ros2_run_reaches_the_node_and_waits_for_it():
+    # A launcher stops a node by signalling the ros2 process: the executable must get the
+    # SIGINT and finish its own clean shutdown (exit code 0), not be killed.
+    import signal as _signal
+    import time as _time
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "optimizer"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = _time.monotonic() + 60
+        lines = []
+        while _time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if "optimize_gait ready" in line or not line:
+                break
+        assert any("optimize_gait ready" in line for line in lines), "".join(lines)
+        proc.send_signal(_signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()

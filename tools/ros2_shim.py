@@ -9,6 +9,7 @@ executable's. Any other verb gets a clear message: a real ROS 2 install provides
 """
 import os
 import shlex
+import signal
 import subprocess
 import sys
 
@@ -59,10 +60,18 @@ def _run(argv: list) -> int:
         cmd = [sys.executable, path] + args
     if prefix:
         cmd = shlex.split(prefix) + cmd
-    try:
-        return subprocess.call(cmd)
-    except KeyboardInterrupt:
-        return 130
+    # Like ros2run: the child owns Ctrl-C. A terminal's SIGINT reaches the whole process group;
+    # a SIGINT/SIGTERM sent to this process alone (a launcher, `kill`) is forwarded, and we
+    # wait for the child to finish its clean shutdown instead of killing it.
+    proc = subprocess.Popen(cmd)
+
+    def forward(signum, _frame):
+        if proc.poll() is None:
+            proc.send_signal(signum)
+
+    signal.signal(signal.SIGINT, forward)
+    signal.signal(signal.SIGTERM, forward)
+    return proc.wait()
 
 
 def main(argv=None) -> int:

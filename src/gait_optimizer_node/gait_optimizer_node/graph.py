@@ -107,18 +107,38 @@ class GraphExecutors:
             node.destroy_node()
 
 
+def init_ros(args=None) -> None:
+    """``rclpy.init`` with Ctrl-C and SIGTERM turned into a clean ``rclpy.shutdown``.
+
+    rclpy's own handler raises KeyboardInterrupt wherever the main thread happens to be (in the
+    middle of creating an executor, say), which can leave threads and nodes half torn down; here
+    a signal only ends the context, and ``spin_nodes`` then shuts everything down in order.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+
+
 def spin_nodes(nodes) -> None:
-    """Spin ``nodes`` (see GraphExecutors) until Ctrl-C / SIGTERM, then shut down cleanly."""
+    """Spin ``nodes`` (see GraphExecutors) until the context ends (``init_ros``'s signals), then
+    shut every node down cleanly (an open recording is closed first)."""
     import time
 
     import rclpy
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
-    runner = GraphExecutors(nodes).start()
     try:
+        runner = GraphExecutors(nodes)
+    except Exception:
+        for node in nodes:  # a signal ended the context before the executors existed
+            node.destroy_node()
+        if rclpy.ok():
+            raise
+        return
+    try:
+        runner.start()
         while rclpy.ok() and runner.alive():
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
+            time.sleep(0.1)
     finally:
         runner.shutdown()
         rclpy.try_shutdown()
@@ -172,7 +192,7 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"graph: {exc}", file=sys.stderr)
         return 2
-    rclpy.init()
+    init_ros()
     try:
         nodes = make_nodes(args)
     except Exception as exc:

@@ -248,8 +248,8 @@ class OptimizerNode(Node):
 
 
 def main(args=None):
-    from gait_optimizer_node.graph import spin_nodes
-    rclpy.init(args=args)
+    from gait_optimizer_node.graph import init_ros, spin_nodes
+    init_ros(args)
     node = OptimizerNode()
     spin_nodes([node.recorder, node])
 
