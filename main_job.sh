@@ -8,7 +8,9 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$ROOT"
+set +u  # the colcon setup scripts read unset variables
 . ./env.sh
+set -u
 WORKERS=2; ITERATIONS=8; SEED=1; METHOD=hill_climbing; CANDIDATES=0; REPETITIONS=0; REFERENCE=()
 while [ $# -gt 0 ]; do
   case "$1" in

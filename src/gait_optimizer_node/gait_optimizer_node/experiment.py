@@ -98,34 +98,34 @@ def run_experiment(args) -> pathlib.Path:
     out.mkdir(parents=True, exist_ok=True)
     problem, gait = load_problem(args.reference, args.cycles)
     rows, histories = [], {}
-    with LocalEvaluator(problem, gait, repetitions=args.repetitions, threshold=args.threshold,
-                        workers=args.workers, seed=args.seed * 7919 + 17) as baseline_eval:
-        base = baseline_eval.evaluate_full([np.zeros(len(problem.group_names))])[0]
-    swing0 = float(np.mean(base.lateral_swing))
     total = len(args.methods) * args.restarts
-    bar = tqdm(total=total, desc="restarts", unit="run", dynamic_ncols=True)
-    for mi, method in enumerate(args.methods):
-        d_alpha, d_cand, d_eta = PAPER_DEFAULTS[method]
-        for r in range(args.restarts):
-            seed = args.seed + r
-            with LocalEvaluator(problem, gait, repetitions=args.repetitions, threshold=args.threshold,
-                                workers=args.workers, seed=seed * 7919 + 101 * (mi + 1)) as evaluator:
+    # One process pool for the whole experiment; every restart resets it to its own seed.
+    with LocalEvaluator(problem, gait, repetitions=args.repetitions, threshold=args.threshold,
+                        workers=args.workers, seed=args.seed * 7919 + 17) as evaluator:
+        base = evaluator.evaluate_full([np.zeros(len(problem.group_names))])[0]
+        swing0 = float(np.mean(base.lateral_swing))
+        bar = tqdm(total=total, desc="restarts", unit="run", dynamic_ncols=True)
+        for mi, method in enumerate(args.methods):
+            d_alpha, d_cand, d_eta = PAPER_DEFAULTS[method]
+            for r in range(args.restarts):
+                seed = args.seed + r
+                evaluator.reset(seed * 7919 + 101 * (mi + 1))
                 opt = make_optimizer(method, problem.weights, delta_alpha=d_alpha, seed=seed,
                                      batch_size=args.workers, candidates=d_cand, step_size=d_eta,
                                      **problem.optimizer_params(method))
                 res = opt.optimize(evaluator, max_iterations=args.max_iterations,
                                    max_evaluations=args.max_evaluations)
                 final = evaluator.evaluate_full([res.alpha])[0]
-            swing1 = float(np.mean(final.lateral_swing))
-            rows.append({"method": method, "restart": r, "seed": seed, "similarity": res.similarity,
-                         "iterations": res.iterations, "evaluations": res.evaluations,
-                         "final_stable": final.stable, "lateral_swing_initial_m": swing0,
-                         "lateral_swing_final_m": swing1,
-                         "lateral_swing_change_pct": 100 * (swing1 - swing0) / swing0 if swing0 > 0 else math.nan,
-                         **{f"alpha_{g}": a for g, a in zip(problem.group_names, res.alpha)}})
-            histories[(method, r)] = res.history
-            bar.set_postfix(method=method, similarity=f"{res.similarity:.3f}")
-            bar.update(1)
+                swing1 = float(np.mean(final.lateral_swing))
+                rows.append({"method": method, "restart": r, "seed": seed, "similarity": res.similarity,
+                             "iterations": res.iterations, "evaluations": res.evaluations,
+                             "final_stable": final.stable, "lateral_swing_initial_m": swing0,
+                             "lateral_swing_final_m": swing1,
+                             "lateral_swing_change_pct": 100 * (swing1 - swing0) / swing0 if swing0 > 0 else math.nan,
+                             **{f"alpha_{g}": a for g, a in zip(problem.group_names, res.alpha)}})
+                histories[(method, r)] = res.history
+                bar.set_postfix(method=method, similarity=f"{res.similarity:.3f}")
+                bar.update(1)
     bar.close()
     _write_outputs(out, rows, histories, problem, args, plot_alpha_history)
     return out

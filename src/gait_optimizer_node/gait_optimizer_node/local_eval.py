@@ -82,6 +82,12 @@ class LocalEvaluator:
             self._pool = None
             self._runner = make_runner(initial_gait, noise_scale)
 
+    def reset(self, seed: int) -> None:
+        """Start a new, independent sequence of evaluations (a restart) on the same pool."""
+        self.seed = int(seed)
+        self.count = 0
+        self.history = []
+
     def candidate_gait(self, alpha):
         from dataclasses import replace
         return replace(self.initial_gait, positions=self.problem.gait(alpha), source="candidate")
