@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Stability evaluations per second: offline vs through the whole graph, 1 and 2 workers.
+
+    . ./env.sh && python benchmarks/bench_graph.py [--evaluations 8] [--repetitions 5]
+
+All variants judge the same candidates (the initial gait and small uniform steps toward the
+human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each:
+
+1. offline-1:  LocalEvaluator, one process (TrialRunner + the monitor's verdict functions);
+2. offline-2:  LocalEvaluator on two worker processes;
+3. graph-1:    the whole graph in one process (sim worker, preprocessor, monitor, recorder,
+               optimizer's evaluation path) with one sim worker, via the optimizer node's
+               ``evaluate_gaits`` (ExecuteGait goals + /stability_verdict), recording on;
+4. graph-2:    the same with two sim workers evaluating candidates in parallel.
+
+Printed: evaluations per second of each, and ratios in one run (graph / offline; 2 / 1 workers).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+
+def offline(problem, gait, alphas, repetitions, workers):
+    from gait_optimizer_node.local_eval import LocalEvaluator
+    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=1) as ev:
+        ev([alphas[0]])  # warm up the pool (process start, model load)
+        ev.reset(1)
+        t = time.perf_counter()
+        out = ev(alphas)
+        return len(alphas) / (time.perf_counter() - t), out
+
+
+def through_graph(alphas, repetitions, workers):
+    import rclpy
+    from rclpy.context import Context
+
+    from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+    from gait_optimizer_node.graph import GraphExecutors, build_parser, make_nodes
+    from gait_optimizer_node.problem import GaitProblem
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    bag_dir = tempfile.mkdtemp(prefix="bench_graph_")
+    args = build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir])
+    nodes = make_nodes(args, context=ctx)
+    optimizer = nodes[-1]
+    runner = GraphExecutors(nodes).start()
+
+    class _Handle:  # the evaluation path only polls for cancellation
+        is_cancel_requested = False
+
+    try:
+        robot, human = optimizer._wait_references(_Handle())
+        names, times, rpos = trajectory_to_arrays(robot)
+        hnames, _, hpos = trajectory_to_arrays(human)
+        problem = GaitProblem.from_arrays(names, times, rpos, hnames, hpos)
+        gaits = [arrays_to_trajectory(names, times, problem.gait(a)) for a in alphas]
+        optimizer._start_recording(f"bench_{workers}")
+        warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
+                                        list(range(workers)), _Handle())
+        assert len(warm) == workers
+        t = time.perf_counter()
+        out = optimizer.evaluate_gaits(gaits, [f"e{k}" for k in range(len(gaits))], repetitions,
+                                       [1000 + k for k in range(len(gaits))], _Handle())
+        rate = len(gaits) / (time.perf_counter() - t)
+        return rate, [e.stable for e in out]
+    finally:
+        runner.shutdown()
+        rclpy.try_shutdown(context=ctx)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--evaluations", type=int, default=8)
+    p.add_argument("--repetitions", type=int, default=5)
+    args = p.parse_args()
+    os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
+    from gait_optimizer_node.experiment import load_problem
+    problem, gait = load_problem([], 5)
+    alphas = [np.full(len(problem.group_names), 0.02 * k) for k in range(args.evaluations)]
+    rates = {}
+    rates["offline-1"], s_off = offline(problem, gait, alphas, args.repetitions, 1)
+    rates["offline-2"], _ = offline(problem, gait, alphas, args.repetitions, 2)
+    rates["graph-1"], s_g1 = through_graph(alphas, args.repetitions, 1)
+    rates["graph-2"], s_g2 = through_graph(alphas, args.repetitions, 2)
+    print(f"\n{args.evaluations} candidates x {args.repetitions} runs each "
+          f"(stable offline: {sum(s_off)}, graph-1: {sum(s_g1)}, graph-2: {sum(s_g2)})")
+    for k, v in rates.items():
+        print(f"  {k:10s} {v:6.3f} evaluations/s")
+    print(f"  ratios: graph-1 / offline-1 = {rates['graph-1'] / rates['offline-1']:.3f}, "
+          f"offline-2 / offline-1 = {rates['offline-2'] / rates['offline-1']:.2f}, "
+          f"graph-2 / graph-1 = {rates['graph-2'] / rates['graph-1']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
