@@ -8,25 +8,13 @@ over ``workers`` processes (MuJoCo and the verdicts are CPU-bound; processes sid
 from __future__ import annotations
 
 import multiprocessing as mp
-from dataclasses import dataclass, field
 
-import numpy as np
 
-from gait_optimizer_node.problem import GaitProblem
+from gait_optimizer_node.problem import Evaluation, GaitProblem
 
 # One trial runner per worker process, built by the pool initializer (a process-local cache,
 # not shared state: each process owns its MuJoCo model and data).
 _PROCESS_RUNNER = None
-
-
-@dataclass
-class LocalEvaluation:
-    stable: bool
-    reason: str
-    falls: int
-    min_regularity: float
-    lateral_swing: list = field(default_factory=list)     # metres, per run
-    forward_distance: list = field(default_factory=list)  # metres, per run
 
 
 def make_runner(initial_gait=None, noise_scale: float = 1.0):
@@ -44,14 +32,14 @@ def _init_process(initial_gait, noise_scale):
     _PROCESS_RUNNER = make_runner(initial_gait, noise_scale)
 
 
-def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float) -> LocalEvaluation:
+def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float) -> Evaluation:
     """Execute ``candidate_gait`` (a gait_sim_node Gait) and judge it as the monitor would."""
     from stability_monitor_node.regularity import run_verdict, trial_verdict
     outcomes = runner.run(candidate_gait, repetitions=repetitions, seed=seed)
     verdicts = [run_verdict(o.pressures, o.n_cycles, threshold=threshold, fell=o.fell, fall_reason=o.fall_reason)
                 for o in outcomes]
     tv = trial_verdict(verdicts)
-    return LocalEvaluation(bool(tv.stable), str(tv.reason), sum(o.fell for o in outcomes),
+    return Evaluation(bool(tv.stable), str(tv.reason), sum(o.fell for o in outcomes),
                            float(tv.min_regularity), [float(o.lateral_swing) for o in outcomes],
                            [float(o.forward_distance) for o in outcomes])
 
@@ -72,7 +60,7 @@ class LocalEvaluator:
         self.threshold = float(threshold)
         self.seed = int(seed)
         self.count = 0
-        self.history: list[LocalEvaluation] = []
+        self.history: list[Evaluation] = []
         self._workers = max(1, int(workers))
         if self._workers > 1:
             self._pool = mp.get_context("spawn").Pool(self._workers, initializer=_init_process,
@@ -92,7 +80,7 @@ class LocalEvaluator:
         from dataclasses import replace
         return replace(self.initial_gait, positions=self.problem.gait(alpha), source="candidate")
 
-    def evaluate_full(self, alphas) -> list[LocalEvaluation]:
+    def evaluate_full(self, alphas) -> list[Evaluation]:
         from gait_optimizer_node.run import seed_of
         jobs = []
         for a in alphas:

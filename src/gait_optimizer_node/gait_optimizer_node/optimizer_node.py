@@ -19,10 +19,7 @@ import os
 import pathlib
 import threading
 import time
-from dataclasses import dataclass, field
 
-import numpy as np
-import rclpy
 from action_msgs.msg import GoalStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
@@ -33,8 +30,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
 from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
-from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
 from gait_optimizer_node.goals import GoalError, resolve_goal
+from gait_optimizer_node.problem import Evaluation
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -43,18 +40,6 @@ VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, his
 
 class Cancelled(Exception):
     """The goal was cancelled while candidates were being evaluated."""
-
-
-@dataclass
-class Evaluation:
-    """Outcome of one candidate: trial verdict + the sim's per-run measurements."""
-    trial_id: str
-    stable: bool
-    reason: str
-    falls: int
-    min_regularity: float
-    lateral_swing: list = field(default_factory=list)     # metres, per run
-    forward_distance: list = field(default_factory=list)  # metres, per run
 
 
 def default_bag_dir() -> pathlib.Path:
@@ -232,8 +217,8 @@ class OptimizerNode(Node):
                         stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
                     if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
                         stable = False
-                    results[k] = Evaluation(trial_ids[k], bool(stable), reason, int(res.falls), float(min_reg),
-                                            list(res.lateral_swing), list(res.forward_distance))
+                    results[k] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
+                                            list(res.lateral_swing), list(res.forward_distance), trial_ids[k])
                     del inflight[wi]
             time.sleep(0.002)
         return results

@@ -4,12 +4,24 @@ Plain Python (numpy), shared by the action server and the offline experiment.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from gait_optimizer_node.similarity import (GROUP_NAMES, blend_groups, correlation_matrix,
                                             group_weights)
+
+
+@dataclass
+class Evaluation:
+    """Stability of one candidate gait: the trial verdict and the simulator's per-run figures."""
+    stable: bool
+    reason: str
+    falls: int
+    min_regularity: float
+    lateral_swing: list = field(default_factory=list)     # metres, per run
+    forward_distance: list = field(default_factory=list)  # metres, per run
+    trial_id: str = ""
 
 
 @dataclass

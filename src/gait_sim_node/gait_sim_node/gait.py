@@ -9,12 +9,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 
-from .model import ALL_JOINTS, WALKING_JOINTS
+from .model import WALKING_JOINTS
 
 #: Leg segment lengths of the HOAP-2 [m]: hip centre -> knee, knee -> ankle (HOAP2_SPEC.md §2).
 THIGH = 0.100

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from gait_sim_node.gait import (CPGParams, Gait, cpg_feet, cpg_gait, cpg_positions, cpg_standing,
+from gait_sim_node.gait import (CPGParams, cpg_feet, cpg_gait, cpg_positions, cpg_standing,
                                 estimate_cycle_period, leg_ik, load_motion_file, read_motion_file)
-from gait_sim_node.model import WALKING_JOINTS, joint_limits, load_model
+from gait_sim_node.model import WALKING_JOINTS, load_model
 from gait_sim_node.trial import validate_gait
 
 

@@ -4,7 +4,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gait_sim_node.gait import CPGParams, Gait, cpg_gait, load_motion_file
+from gait_sim_node.gait import CPGParams, cpg_gait
 from gait_sim_node.model import ALL_JOINTS, WALKING_JOINTS, load_model
 from gait_sim_node.trial import (PHASE_BLEND_IN, PHASE_BLEND_OUT, PHASE_CANDIDATE, PHASE_IDLE,
                                  NoiseConfig, TrialRunner, TrialTiming, validate_gait)
