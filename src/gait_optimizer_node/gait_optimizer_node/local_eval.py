@@ -24,7 +24,7 @@ def make_runner(initial_gait=None, noise_scale: float = 1.0):
     gait = initial_gait if initial_gait is not None else cpg_gait()
     from gait_sim_node.sim_node import scaled_noise
     noise = scaled_noise(noise_scale)
-    return trial.TrialRunner(initial_gait=gait, noise=noise)
+    return trial.TrialRunner(initial_gait=gait, noise=noise, timing=trial.TrialTiming.for_gait(gait))
 
 
 def _init_process(initial_gait, noise_scale):

@@ -127,7 +127,8 @@ def render_gait(gait_source: str = "cpg", cycles: int = 3, out_dir=DEFAULT_OUT, 
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     if shadows:
         model.vis.quality.shadowsize = 1024     # 4096 (MuJoCo's default) costs ~0.6 s/frame on OSMesa
-    runner = trial_mod.TrialRunner(model=model, initial_gait=gait, noise=scaled_noise(noise))
+    runner = trial_mod.TrialRunner(model=model, initial_gait=gait, noise=scaled_noise(noise),
+                                   timing=trial_mod.TrialTiming.for_gait(gait))
     every = max(1, int(round(runner.control_rate / fps)))
     cams = _cameras(model)
     frames: list = []            # (H, 2W, 3) uint8, front | side

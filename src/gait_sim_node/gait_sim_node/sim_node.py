@@ -522,7 +522,8 @@ class SimNode(Node):
         self._noise_scale = float(p("noise"))
         self.runner = trial_mod.TrialRunner(model=self.model, initial_gait=self.initial_gait,
                                             noise=scaled_noise(self._noise_scale),
-                                            control_rate=CONTROL_RATE_HZ)
+                                            control_rate=CONTROL_RATE_HZ,
+                                            timing=trial_mod.TrialTiming.for_gait(self.initial_gait))
         self._seed_base = int(p("seed"))
         self._seed_count = 0            # runs drawn from the node's own seed sequence
         self._sim_clock = 0.0           # the node's simulated time [s] (stamps)

@@ -90,6 +90,12 @@ class TrialTiming:
     final_settle: float = 0.5
 
     @classmethod
+    def for_gait(cls, gait: Gait) -> "TrialTiming":
+        """The schedule an initial gait needs: ``recorded_walk()`` for a gait loaded from a
+        HOAP-2 motion file (``load_motion_file``), the default for the CPG gait."""
+        return cls.recorded_walk() if gait.source.startswith("motion file") else cls()
+
+    @classmethod
     def recorded_walk(cls) -> "TrialTiming":
         """Schedule for a recorded walk as the initial gait: no ramp/blend in (the walk's first
         cycle is its own start from standing; the candidate, derived from it, starts there too),
