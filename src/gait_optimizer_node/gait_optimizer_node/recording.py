@@ -69,7 +69,9 @@ class BagRecorder:
             raise FileExistsError(f"bag {self.path} exists already")
         self._typestore = typestore or make_typestore()
         self._flush_interval_s = flush_interval_s
-        self._queue: "queue.Queue" = queue.Queue()
+        # SimpleQueue: put() is one C call without Python-level locks, so an interrupt in the
+        # middle of write() can never leave the queue locked for close().
+        self._queue: "queue.SimpleQueue" = queue.SimpleQueue()
         self._closed = False
         self._error: BaseException | None = None
         self._count = 0

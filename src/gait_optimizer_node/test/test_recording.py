@@ -40,22 +40,24 @@ def test_round_trip_and_summary(tmp_path):
 
 
 WRITER = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     from rclpy.serialization import serialize_message
     from gait_interfaces.msg import StabilityVerdict
     from gait_optimizer_node.recording import BagRecorder
+    # As the graph's nodes do (gait_optimizer_node.graph.init_ros): a signal ends the loop,
+    # then the recording is closed in order.
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
     rec = BagRecorder(sys.argv[1], flush_interval_s=0.05)
     i = 0
-    try:
-        while True:
-            rec.write("/stability_verdict", "gait_interfaces/msg/StabilityVerdict",
-                      serialize_message(StabilityVerdict(trial_id=f"t{i}")), 10**9 + i * 10**6)
-            i += 1
-            if i == 50:
-                print("ready", flush=True)
-            time.sleep(0.002)
-    except KeyboardInterrupt:
-        rec.close()
+    while not stop:
+        rec.write("/stability_verdict", "gait_interfaces/msg/StabilityVerdict",
+                  serialize_message(StabilityVerdict(trial_id=f"t{i}")), 10**9 + i * 10**6)
+        i += 1
+        if i == 50:
+            print("ready", flush=True)
+        time.sleep(0.002)
+    rec.close()
 """)
 
 
@@ -73,6 +75,8 @@ def test_bag_survives_interrupt_and_kill(tmp_path, sig):
     # metadata lists what was flushed; a kill between commit and metadata rename may leave
     # a few more committed messages in the storage, never fewer
     assert len(trial_ids) >= summary.message_count
+    if sig == signal.SIGINT:  # a clean shutdown closes the bag: index and storage agree exactly
+        assert proc.returncode == 0 and len(trial_ids) == summary.message_count
     assert trial_ids == [f"t{i}" for i in range(len(trial_ids))]
 
 
