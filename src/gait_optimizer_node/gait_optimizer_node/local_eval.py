@@ -35,7 +35,10 @@ def _init_process(initial_gait, noise_scale):
 def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float) -> Evaluation:
     """Execute ``candidate_gait`` (a gait_sim_node Gait) and judge it as the monitor would."""
     from stability_monitor_node.regularity import run_verdict, trial_verdict
-    outcomes = runner.run(candidate_gait, repetitions=repetitions, seed=seed)
+    # Run k with seed + k, one run per call: the noise the sim node draws for an ExecuteGait
+    # goal with use_seed (gait_sim_node.sim_node), so both paths judge identical runs.
+    outcomes = [o for k in range(repetitions)
+                for o in runner.run(candidate_gait, repetitions=1, seed=(seed + k) % 2**32)]
     verdicts = [run_verdict(o.pressures, o.n_cycles, threshold=threshold, fell=o.fell, fall_reason=o.fall_reason)
                 for o in outcomes]
     tv = trial_verdict(verdicts)
