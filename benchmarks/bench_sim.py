@@ -219,7 +219,8 @@ def main(argv=None) -> int:
     from gait_sim_node import trial as trial_mod
     from gait_sim_node.gait import cpg_gait
     from gait_sim_node.model import load_model
-    from gait_sim_node.sim_node import CONTROL_RATE_HZ, INITIAL_CYCLES, scaled_noise
+    from gait_sim_node.sim_node import CONTROL_RATE_HZ, INITIAL_CYCLES
+    from gait_sim_node.trial import scaled_noise
 
     initial = cpg_gait(n_cycles=INITIAL_CYCLES, control_rate=CONTROL_RATE_HZ)
     runner = trial_mod.TrialRunner(model=load_model(), initial_gait=initial, noise=scaled_noise(args.noise))

@@ -22,7 +22,7 @@ def make_runner(initial_gait=None, noise_scale: float = 1.0):
     from gait_sim_node import trial
     from gait_sim_node.gait import cpg_gait
     gait = initial_gait if initial_gait is not None else cpg_gait()
-    from gait_sim_node.sim_node import scaled_noise
+    from gait_sim_node.trial import scaled_noise
     noise = scaled_noise(noise_scale)
     return trial.TrialRunner(initial_gait=gait, noise=noise, timing=trial.TrialTiming.for_gait(gait))
 

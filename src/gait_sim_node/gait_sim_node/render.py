@@ -110,7 +110,7 @@ def render_gait(gait_source: str = "cpg", cycles: int = 3, out_dir=DEFAULT_OUT, 
 
     from gait_sim_node import model as model_mod
     from gait_sim_node import trial as trial_mod
-    from gait_sim_node.sim_node import scaled_noise
+    from gait_sim_node.trial import scaled_noise
 
     if cycles < 1:
         raise ValueError("--cycles must be >= 1")

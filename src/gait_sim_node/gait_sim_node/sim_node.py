@@ -86,6 +86,7 @@ from gait_interfaces.msg import FootPressure
 from . import gait as gait_mod
 from . import model as model_mod
 from . import trial as trial_mod
+from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
 #: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
 CONTROL_RATE_HZ = 100.0
@@ -110,36 +111,6 @@ _DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "real_t
 # ------------------------------------------------------------------------------------------
 # helpers without node state (unit-testable)
 # ------------------------------------------------------------------------------------------
-
-def scaled_noise(scale: float) -> trial_mod.NoiseConfig:
-    """The trial runner's default ``NoiseConfig`` scaled by ``scale`` (>= 0, dimensionless).
-
-    Every numeric field (standard deviations, maxima) is multiplied by ``scale``; a (lo, hi)
-    range field is scaled about its neutral value (1 for a multiplicative range containing 1,
-    such as the floor-friction factor, else 0): (n + scale (lo - n), n + scale (hi - n)), kept
-    positive when multiplicative. 0 = ``NoiseConfig.none()`` (deterministic runs); 1 = default.
-    """
-    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0.0):
-        raise ValueError(f"noise scale must be a finite number >= 0, got {scale}")
-    if scale == 0.0:
-        return trial_mod.NoiseConfig.none()
-    base = trial_mod.NoiseConfig()
-    changes = {}
-    for f in dataclasses.fields(base):
-        v = getattr(base, f.name)
-        if isinstance(v, bool):
-            continue
-        if isinstance(v, (int, float)):
-            changes[f.name] = type(v)(v * scale) if isinstance(v, float) else v
-        elif isinstance(v, tuple) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
-            lo, hi = float(v[0]), float(v[1])
-            n = 1.0 if lo <= 1.0 <= hi else 0.0
-            lo, hi = n + scale * (lo - n), n + scale * (hi - n)
-            if n == 1.0:
-                lo, hi = max(0.05, lo), max(0.05, hi)
-            changes[f.name] = (lo, hi)
-    return dataclasses.replace(base, **changes)
-
 
 def gait_to_trajectory(g: gait_mod.Gait) -> JointTrajectory:
     """A JointTrajectory with one point per row of ``g.positions`` (T, J) [rad] at ``g.times``."""

@@ -75,6 +75,36 @@ class NoiseConfig:
                    actuator_std=0.0, kp_std=0.0)
 
 
+def scaled_noise(scale: float) -> NoiseConfig:
+    """The trial runner's default ``NoiseConfig`` scaled by ``scale`` (>= 0, dimensionless).
+
+    Every numeric field (standard deviations, maxima) is multiplied by ``scale``; a (lo, hi)
+    range field is scaled about its neutral value (1 for a multiplicative range containing 1,
+    such as the floor-friction factor, else 0): (n + scale (lo - n), n + scale (hi - n)), kept
+    positive when multiplicative. 0 = ``NoiseConfig.none()`` (deterministic runs); 1 = default.
+    """
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0.0):
+        raise ValueError(f"noise scale must be a finite number >= 0, got {scale}")
+    if scale == 0.0:
+        return NoiseConfig.none()
+    base = NoiseConfig()
+    changes = {}
+    for f in dataclasses.fields(base):
+        v = getattr(base, f.name)
+        if isinstance(v, bool):
+            continue
+        if isinstance(v, (int, float)):
+            changes[f.name] = type(v)(v * scale) if isinstance(v, float) else v
+        elif isinstance(v, tuple) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
+            lo, hi = float(v[0]), float(v[1])
+            n = 1.0 if lo <= 1.0 <= hi else 0.0
+            lo, hi = n + scale * (lo - n), n + scale * (hi - n)
+            if n == 1.0:
+                lo, hi = max(0.05, lo), max(0.05, hi)
+            changes[f.name] = (lo, hi)
+    return dataclasses.replace(base, **changes)
+
+
 @dataclass
 class TrialTiming:
     """Schedule of one run (see module docstring). Cycle counts are in cycles of the initial gait,
