@@ -39,9 +39,8 @@ def through_graph(alphas, repetitions, workers):
     import rclpy
     from rclpy.context import Context
 
-    from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     from gait_optimizer_node.graph import GraphExecutors, build_parser, make_nodes
-    from gait_optimizer_node.problem import GaitProblem
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -55,11 +54,8 @@ def through_graph(alphas, repetitions, workers):
         is_cancel_requested = False
 
     try:
-        robot, human = optimizer._wait_references(_Handle())
-        names, times, rpos = trajectory_to_arrays(robot)
-        hnames, _, hpos = trajectory_to_arrays(human)
-        problem = GaitProblem.from_arrays(names, times, rpos, hnames, hpos)
-        gaits = [arrays_to_trajectory(names, times, problem.gait(a)) for a in alphas]
+        problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
+        gaits = [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(a)) for a in alphas]
         optimizer._start_recording(f"bench_{workers}")
         warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
                                         list(range(workers)), _Handle())

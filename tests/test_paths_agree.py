@@ -12,10 +12,9 @@ pytestmark = pytest.mark.slow
 
 
 def test_graph_and_offline_evaluations_agree(ros_context, tmp_path):
-    from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     from gait_optimizer_node.graph import GraphExecutors, build_parser, make_nodes
     from gait_optimizer_node.local_eval import judge, make_runner
-    from gait_optimizer_node.problem import GaitProblem
     from gait_sim_node.gait import cpg_gait
 
     nodes = make_nodes(build_parser().parse_args(["--workers", "1", "--bag-dir", str(tmp_path)]),
@@ -27,14 +26,11 @@ def test_graph_and_offline_evaluations_agree(ros_context, tmp_path):
         is_cancel_requested = False
 
     try:
-        robot, human = optimizer._wait_references(_Handle())
-        names, times, rpos = trajectory_to_arrays(robot)
-        hnames, _, hpos = trajectory_to_arrays(human)
-        problem = GaitProblem.from_arrays(names, times, rpos, hnames, hpos)
+        problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
         alpha = np.full(len(problem.group_names), 0.05)
         seed = 4242
         graph_eval = optimizer.evaluate_gaits(
-            [arrays_to_trajectory(names, times, problem.gait(alpha))], ["agree"], 2, [seed], _Handle())[0]
+            [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(alpha))], ["agree"], 2, [seed], _Handle())[0]
     finally:
         runner.shutdown()
 

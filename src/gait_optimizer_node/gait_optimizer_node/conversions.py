@@ -30,3 +30,11 @@ def arrays_to_trajectory(joint_names, times, positions, frame_id: str = "", stam
                                        time_from_start=Duration(sec=int(t // 1_000_000_000), nanosec=int(t % 1_000_000_000)))
                   for row, t in zip(positions, ns)]
     return msg
+
+
+def problem_from_trajectories(robot_msg: JointTrajectory, human_msg: JointTrajectory):
+    """The optimisation problem (GaitProblem) of a /robot_gait and a /human_reference message."""
+    from gait_optimizer_node.problem import GaitProblem
+    names, times, robot = trajectory_to_arrays(robot_msg)
+    human_names, _, human = trajectory_to_arrays(human_msg)
+    return GaitProblem.from_arrays(names, times, robot, human_names, human)

@@ -125,7 +125,8 @@ class OptimizerNode(Node):
             self._busy = True
         return GoalResponse.ACCEPT
 
-    def _wait_references(self, goal_handle, timeout_s: float = 60.0):
+    def wait_references(self, goal_handle, timeout_s: float = 60.0):
+        """(/robot_gait, /human_reference) once both are in and have the same length."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             with self._lock:

@@ -8,10 +8,9 @@ import numpy as np
 
 from gait_interfaces.action import OptimizeGait
 from gait_interfaces.msg import OptimizationProgress
-from gait_optimizer_node.conversions import arrays_to_trajectory, trajectory_to_arrays
+from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
 from gait_optimizer_node.goals import resolve_goal
 from gait_optimizer_node.optimizers import OptimizationCancelled, make_optimizer
-from gait_optimizer_node.problem import GaitProblem
 
 
 def seed_of(goal_seed: int, evaluation_index: int, repetitions: int) -> int:
@@ -67,10 +66,7 @@ class OptimizationRun:
 
     def execute(self) -> OptimizeGait.Result:
         g = self.goal
-        robot_msg, human_msg = self.node._wait_references(self.goal_handle)
-        names, times, robot = trajectory_to_arrays(robot_msg)
-        hnames, _, human = trajectory_to_arrays(human_msg)
-        self.problem = GaitProblem.from_arrays(names, times, robot, hnames, human)
+        self.problem = problem_from_trajectories(*self.node.wait_references(self.goal_handle))
         self.run_name = g.run_name or f"{g.method}_{_dt.datetime.now():%Y%m%d_%H%M%S}_s{g.seed}"
         bag_path = self.node._start_recording(self.run_name)
         self.run_name = bag_path.name
