@@ -24,6 +24,7 @@ setup(
             'optimize = gait_optimizer_node.optimize_client:main',
             'replay = gait_optimizer_node.replay:main',
             'experiment = gait_optimizer_node.experiment:main',
+            'margin = gait_optimizer_node.margin:main',
             'bag_info = gait_optimizer_node.bag_info:main',
         ],
     },

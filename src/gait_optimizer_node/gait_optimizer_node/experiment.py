@@ -63,12 +63,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
     p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
+    p.add_argument("--balance", default="none", choices=("none", "com"),
+                   help="none: Eq. 3 as published; com: Eq. 3 + the balance filter (gait_sim_node.balance)")
     p.add_argument("--out", default="", help="output folder (default: out/experiment/<time>)")
     return p
 
 
-def load_problem(reference_files, cycles: int):
-    """(GaitProblem, initial Gait) for the CPG gait and the given / default human reference."""
+def load_problem(reference_files, cycles: int, balance: str = "none"):
+    """(GaitProblem, initial Gait) for the CPG gait and the given / default human reference;
+    ``balance`` is the problem's blend mode (``problem.BALANCE_MODES``)."""
     from gait_sim_node.gait import cpg_gait
     from mocap_preprocessor_node import pipeline
 
@@ -79,7 +82,8 @@ def load_problem(reference_files, cycles: int):
         ref = pipeline.preprocess_files(reference_files, names, times, robot, cycles=cycles)
     else:
         ref = pipeline.default_reference(names, times, robot)
-    return GaitProblem.from_arrays(names, times, robot, list(ref.joint_names), ref.positions), gait
+    return GaitProblem.from_arrays(names, times, robot, list(ref.joint_names), ref.positions,
+                                   balance=balance, samples_per_cycle=gait.samples_per_cycle), gait
 
 
 def run_experiment(args) -> pathlib.Path:
@@ -96,7 +100,7 @@ def run_experiment(args) -> pathlib.Path:
             raise SystemExit(f"experiment: {name} must be >= {lo}, got {v}")
     out = pathlib.Path(args.out or f"out/experiment/{_dt.datetime.now():%Y%m%d_%H%M%S}")
     out.mkdir(parents=True, exist_ok=True)
-    problem, gait = load_problem(args.reference, args.cycles)
+    problem, gait = load_problem(args.reference, args.cycles, args.balance)
     rows, histories = [], {}
     total = len(args.methods) * args.restarts
     # One process pool for the whole experiment; every restart resets it to its own seed.

@@ -32,13 +32,18 @@ def _init_process(initial_gait, noise_scale):
     _PROCESS_RUNNER = make_runner(initial_gait, noise_scale)
 
 
-def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float) -> Evaluation:
-    """Execute ``candidate_gait`` (a gait_sim_node Gait) and judge it as the monitor would."""
+def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float,
+          outcomes: list | None = None) -> Evaluation:
+    """Execute ``candidate_gait`` (a gait_sim_node Gait) and judge it as the monitor would.
+    ``outcomes``, if given, receives the runs' ``RunOutcome`` objects."""
     from stability_monitor_node.regularity import run_verdict, trial_verdict
     # Run k with seed + k, one run per call: the noise the sim node draws for an ExecuteGait
     # goal with use_seed (gait_sim_node.sim_node), so both paths judge identical runs.
-    outcomes = [o for k in range(repetitions)
-                for o in runner.run(candidate_gait, repetitions=1, seed=(seed + k) % 2**32)]
+    runs = [o for k in range(repetitions)
+            for o in runner.run(candidate_gait, repetitions=1, seed=(seed + k) % 2**32)]
+    if outcomes is not None:
+        outcomes.extend(runs)
+    outcomes = runs
     verdicts = [run_verdict(o.pressures, o.n_cycles, threshold=threshold, fell=o.fell, fall_reason=o.fall_reason)
                 for o in outcomes]
     tv = trial_verdict(verdicts)

@@ -167,6 +167,8 @@ class BaseOptimizer:
         min_delta_alpha: change rates below this are exhausted, >= 0.
         initial_alpha: start point, (G,), in [0, 1], must be stable; None = zeros (the robot's
             own gait).
+        similarity_fn: optional ``alpha (G,) -> Eq. 4`` replacing the closed form (used when the
+            executed trajectory is not Eq. 3 itself, e.g. with the balance filter).
         group_names: names of the groups (default ``similarity.GROUP_NAMES`` when G = 11).
     """
 
@@ -177,7 +179,8 @@ class BaseOptimizer:
                  batch_size: int = 1, convergence_threshold: float = 1e-3,
                  convergence_window: Optional[int] = None, max_failures: int = 5,
                  decrease_factor: float = 0.5, min_delta_alpha: float = 1e-3,
-                 initial_alpha=None, group_names: Optional[Sequence[str]] = None):
+                 initial_alpha=None, group_names: Optional[Sequence[str]] = None,
+                 similarity_fn: Optional[Callable[[np.ndarray], float]] = None):
         w = np.asarray(weights, dtype=float).reshape(-1)
         if w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0) or not w.sum() > 0:
             raise ValueError("weights must be finite, >= 0 and not all zero (one per joint group)")
@@ -217,6 +220,7 @@ class BaseOptimizer:
         if len(group_names) != self.n_groups:
             raise ValueError(f"group_names has {len(group_names)} names for {self.n_groups} groups")
         self.group_names = tuple(group_names)
+        self._similarity_fn = similarity_fn
 
     # ---- overridable -----------------------------------------------------------------
     def _default_window(self) -> int:
@@ -239,7 +243,10 @@ class BaseOptimizer:
 
     # ---- helpers for subclasses ------------------------------------------------------
     def similarity(self, alpha) -> float:
-        """Eq. 4 of ``alpha`` (G,) with this optimiser's weights."""
+        """Eq. 4 of ``alpha`` (G,): the closed form with this optimiser's weights, or
+        ``similarity_fn(alpha)`` when given (the explicit Eq. 4 of a filtered trajectory)."""
+        if self._similarity_fn is not None:
+            return float(self._similarity_fn(np.asarray(alpha, dtype=float)))
         return _similarity(alpha, self.weights)
 
     def _evaluate(self, candidates: list) -> list:
@@ -686,7 +693,8 @@ _CLASSES = {
 }
 
 _COMMON = {"delta_alpha", "seed", "batch_size", "convergence_threshold", "convergence_window",
-           "max_failures", "decrease_factor", "min_delta_alpha", "initial_alpha", "group_names"}
+           "max_failures", "decrease_factor", "min_delta_alpha", "initial_alpha", "group_names",
+           "similarity_fn"}
 _EXTRA = {
     "single_component": set(),
     "correlation": {"cor_robot", "cor_human"},
