@@ -17,7 +17,7 @@ from typing import Optional
 import numpy as np
 
 from gait_optimizer_node.similarity import (GROUP_NAMES, blend_groups, correlation_matrix,
-                                            explicit_similarity, group_weights, joint_distances,
+                                            explicit_similarity, group_weights,
                                             similarity)
 
 #: How alpha becomes the executed trajectory (see the module docstring). "none" = the paper.
@@ -104,8 +104,7 @@ class GaitProblem:
         if self._filter is None:
             from gait_sim_node.balance import BalanceFilter
             from gait_sim_node.model import load_model
-            self._filter = BalanceFilter(load_model(), self.joint_names, self.robot,
-                                         joint_weights=joint_distances(self.robot, self.human))
+            self._filter = BalanceFilter(load_model(), self.joint_names, self.robot)
         return self._filter
 
     def similarity(self, alpha_groups) -> float:

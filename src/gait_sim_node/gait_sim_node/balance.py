@@ -16,7 +16,7 @@ imitated joint trajectories, as in Nakaoka et al. (2005) and Yamane & Nakamura (
 joints as little as possible so that the contact and balance conditions of a known stable motion
 hold. Ours does this per sample, for an open-loop trial:
 
-    minimise  sum_j  W_j (q_j - q_cand_j)^2        over the 12 leg joints
+    minimise  sum_j  W_j (q_j - q_cand_j)^2        over the 10 leg joints below the hip yaw
     subject to  R_rel = R_target, p_rel = p_target   (pose of the swing sole in the stance sole's frame)
                 c_x   = c_x_ref                     (CoM along the stance sole, like the initial gait)
 
@@ -32,9 +32,9 @@ hold. Ours does this per sample, for an open-loop trial:
 - c_x_ref is the initial gait's CoM in the same support frame. On request (axes "pitch", "roll") the
   lateral CoM c_y is kept as well. By default it is not: the lateral sway is what the method is
   meant to reduce.
-- The joint weights W_j are each joint's share of the Eq. 4 distance between the initial gait and the
-  human, plus a floor. The filter therefore prefers to move joints that matter little for the
-  similarity. This is our choice.
+- The joint weights W_j are uniform by default. Weighting by each joint's share of the Eq. 4
+  distance was tried. It lets the filter balance a sagittal blend with 20-50 deg of hip roll and
+  ankle roll (they carry almost no distance), which tips the robot over sideways.
 - The waist and arm joints are never changed.
 
 The solver is a Gauss-Newton step on a weighted minimum-norm problem with MuJoCo's analytic
@@ -59,8 +59,9 @@ import numpy as np
 
 from .model import joint_ids, joint_limits
 
-#: The joints the filter may change, left leg then right leg (hip yaw, roll, pitch, knee, ankle pitch, roll).
-LEG_JOINTS: tuple[str, ...] = tuple(f"{s}leg_joint_{k}" for s in ("l", "r") for k in (1, 2, 3, 4, 5, 6))
+#: The joints the filter may change, left leg then right leg (hip roll, hip pitch, knee, ankle pitch,
+#: ankle roll). Hip yaw is kept: a yaw is no way to balance a sagittal CoM.
+LEG_JOINTS: tuple[str, ...] = tuple(f"{s}leg_joint_{k}" for s in ("l", "r") for k in (2, 3, 4, 5, 6))
 #: Sole sites (centre of each sole plate, on its bottom face), left and right.
 SOLE_SITES: tuple[str, str] = ("l_foot", "r_foot")
 

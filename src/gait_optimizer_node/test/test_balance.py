@@ -1,0 +1,102 @@
+"""The balance filter option (gait_sim_node.balance through GaitProblem balance="com") and the
+faithful Eq. 3/Eq. 4 path it must leave unchanged."""
+import numpy as np
+import pytest
+
+from gait_optimizer_node.problem import GaitProblem
+from gait_optimizer_node.similarity import GROUP_NAMES, blend_groups, explicit_similarity, similarity
+
+
+@pytest.fixture(scope="module")
+def setting():
+    from gait_sim_node.gait import cpg_gait
+    from mocap_preprocessor_node.pipeline import default_reference
+    g = cpg_gait()
+    ref = default_reference(g.joint_names, g.times, g.positions)
+    mk = lambda b: GaitProblem.from_arrays(g.joint_names, g.times, g.positions, ref.joint_names,  # noqa: E731
+                                           ref.positions, balance=b, samples_per_cycle=g.samples_per_cycle)
+    return g, mk("none"), mk("com")
+
+
+def _alpha(**kw):
+    a = np.zeros(len(GROUP_NAMES))
+    for k, v in kw.items():
+        a[GROUP_NAMES.index(k)] = v
+    return a
+
+
+def test_faithful_path_is_eq3_and_closed_form_eq4(setting):
+    g, faithful, _ = setting
+    a = _alpha(knee=0.4, hip_pitch=0.2, elbow=1.0)
+    assert np.array_equal(faithful.gait(a), blend_groups(faithful.robot, faithful.human, a, g.joint_names))
+    assert faithful.similarity(a) == similarity(a, faithful.weights)
+    assert faithful.optimizer_params("hill_climbing") == {}
+
+
+def test_filter_is_the_identity_on_the_initial_gait(setting):
+    g, _, balanced = setting
+    out = balanced.gait(np.zeros(len(GROUP_NAMES)))
+    assert np.max(np.abs(out - g.positions)) < 1e-9
+    assert balanced.similarity(np.zeros(len(GROUP_NAMES))) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [dict(knee=0.5), dict(hip_pitch=0.5, knee=0.5, ankle_pitch=0.5),
+                                   {n: 0.4 for n in GROUP_NAMES}])
+def test_filtered_blend_has_flat_coplanar_feet_in_double_support_and_keeps_the_com(setting, alpha):
+    g, faithful, balanced = setting
+    a = _alpha(**alpha)
+    bf = balanced.balance_filter()
+    raw = faithful.gait(a)
+    out = balanced.gait(a)
+    ds = bf.reference_lift < 1e-4                     # double support of the initial gait
+    assert ds.sum() > 50
+    p_raw, tilt_raw = bf.relative_sole_pose(raw)
+    p, tilt = bf.relative_sole_pose(out)
+    # the unfiltered blend breaks the contact geometry; the filter restores it
+    assert np.degrees(np.abs(tilt_raw[ds, :2]).max()) > 1.0
+    assert np.degrees(np.abs(tilt[ds, :2]).max()) < 1.0          # soles parallel within 1 deg
+    assert np.abs(p[ds, 2]).max() < 1e-3                          # on one plane within 1 mm
+    com = bf.support_com(out)
+    assert np.abs(com[:, 0] - bf.reference_com[:, 0]).max() < 1e-3
+    # only leg joints move; waist and arms keep the Eq. 3 values
+    legs = [k for k, n in enumerate(g.joint_names) if "leg_joint" in n]
+    others = [k for k in range(len(g.joint_names)) if k not in legs]
+    assert np.array_equal(out[:, others], raw[:, others])
+    # the similarity is the explicit Eq. 4 of what is executed, not the closed form
+    assert balanced.similarity(a) == pytest.approx(explicit_similarity(balanced.robot, balanced.human, out))
+    assert balanced.similarity(a) != pytest.approx(similarity(a, balanced.weights), rel=1e-3)
+
+
+def test_optimizer_ranks_by_the_explicit_similarity_of_the_filtered_gait(setting):
+    from gait_optimizer_node.optimizers import make_optimizer
+    _, _, balanced = setting
+    params = balanced.optimizer_params("hill_climbing")
+    assert params["similarity_fn"] == balanced.similarity
+    opt = make_optimizer("hill_climbing", balanced.weights, seed=3, candidates=4, **params)
+    seen = []
+
+    def evaluate(alphas):
+        seen.extend(alphas)
+        return [True] * len(alphas)
+
+    res = opt.optimize(evaluate, max_iterations=2)
+    assert res.similarity == pytest.approx(balanced.similarity(res.alpha))
+    assert res.similarity > 0
+
+
+def test_unknown_balance_mode_is_refused(setting):
+    g, faithful, _ = setting
+    with pytest.raises(ValueError, match="unknown balance mode 'zmp'"):
+        GaitProblem.from_arrays(g.joint_names, g.times, faithful.robot, g.joint_names, faithful.human,
+                                balance="zmp")
+
+
+def test_filter_refuses_bad_trajectories(setting):
+    _, _, balanced = setting
+    bf = balanced.balance_filter()
+    with pytest.raises(ValueError, match="differ in shape"):
+        bf(balanced.robot[:10])
+    bad = balanced.robot.copy()
+    bad[3, 4] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        bf(bad)

@@ -1,0 +1,46 @@
+"""The margin study: bisection for the largest stable alpha, and one real study end to end."""
+import math
+
+import pytest
+
+from gait_optimizer_node import margin
+from gait_optimizer_node.margin import Probe, largest_stable
+
+
+@pytest.mark.parametrize("limit", [0.0, 0.12, 0.37, 0.99, 1.0])
+def test_bisection_finds_the_largest_stable_alpha_to_the_resolution(limit):
+    calls = []
+
+    def judge_at(a):
+        calls.append(a)
+        return Probe(alpha=a, stable=a <= limit + 1e-12, reason="" if a <= limit else "fell")
+
+    ok, fail, n = largest_stable(judge_at, 0.05)
+    assert calls[0] == 1.0 and n == len(calls)
+    assert ok.alpha <= limit + 1e-12
+    if limit >= 1.0:
+        assert fail is None and ok.alpha == 1.0
+    else:
+        assert not fail.stable and fail.alpha > limit
+        assert fail.alpha - ok.alpha <= 0.05 + 1e-9
+
+
+def test_margin_command_writes_table_csv_and_plot(tmp_path):
+    rows = margin.run_margin(margin.build_parser().parse_args(
+        ["--studies", "hip_pitch", "--balance", "none", "com", "--noise", "0", "--repetitions", "1",
+         "--resolution", "0.25", "--workers", "1", "--out", str(tmp_path)]))
+    assert {r["balance"] for r in rows} == {"none", "com"}
+    for r in rows:
+        assert 0.0 <= r["alpha_max"] <= 1.0
+        if r["alpha_max"] < 1.0:
+            assert r["fail_reason"] and r["alpha_fail"] > r["alpha_max"]
+        assert math.isfinite(r["sole_pitch_at_max_deg"])
+    for f in ("margin.csv", "margin.md", "margin.png"):
+        assert (tmp_path / f).stat().st_size > 100
+
+
+@pytest.mark.parametrize("argv, message", [(["--resolution", "0"], "resolution"),
+                                           (["--noise", "-1"], "noise"), (["--workers", "0"], "workers")])
+def test_margin_refuses_bad_arguments(tmp_path, argv, message):
+    with pytest.raises(SystemExit, match=message):
+        margin.run_margin(margin.build_parser().parse_args(argv + ["--out", str(tmp_path)]))
