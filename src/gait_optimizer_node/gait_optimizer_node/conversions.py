@@ -32,9 +32,13 @@ def arrays_to_trajectory(joint_names, times, positions, frame_id: str = "", stam
     return msg
 
 
-def problem_from_trajectories(robot_msg: JointTrajectory, human_msg: JointTrajectory):
-    """The optimisation problem (GaitProblem) of a /robot_gait and a /human_reference message."""
+def problem_from_trajectories(robot_msg: JointTrajectory, human_msg: JointTrajectory,
+                              balance: str = "none", n_cycles: int = 5):
+    """The optimisation problem (GaitProblem) of a /robot_gait and a /human_reference message
+    (``n_cycles`` cycles, DESIGN.md: five) with the blend mode ``balance``."""
     from gait_optimizer_node.problem import GaitProblem
     names, times, robot = trajectory_to_arrays(robot_msg)
     human_names, _, human = trajectory_to_arrays(human_msg)
-    return GaitProblem.from_arrays(names, times, robot, human_names, human)
+    spc = len(times) // n_cycles if n_cycles > 0 and len(times) % n_cycles == 0 else None
+    return GaitProblem.from_arrays(names, times, robot, human_names, human, balance=balance,
+                                   samples_per_cycle=spc)

@@ -18,6 +18,9 @@ PAPER_DEFAULTS = {
     "cma_es": (0.1, 8, None),  # our choice: sigma0 = delta_alpha, population D = 8
 }
 DEFAULT_MAX_ITERATIONS = 40
+#: Blend modes (``problem.BALANCE_MODES``) and the default of a goal that leaves ``balance`` empty:
+#: the balance filter, our best option (measurements in the gait_optimizer_node README).
+DEFAULT_BALANCE = "com"
 DEFAULT_REPETITIONS = 5
 MAX_REPETITIONS = 100
 
@@ -37,6 +40,7 @@ class ResolvedGoal:
     convergence_threshold: float
     repetitions: int
     run_name: str
+    balance: str = DEFAULT_BALANCE
 
 
 def resolve_goal(goal) -> ResolvedGoal:
@@ -74,5 +78,9 @@ def resolve_goal(goal) -> ResolvedGoal:
     run_name = str(getattr(goal, "run_name", "")).strip()
     if run_name and (run_name.startswith(".") or "/" in run_name or "\\" in run_name):
         raise GoalError(f"run_name must be a plain folder name, got '{run_name}'")
+    from gait_optimizer_node.problem import BALANCE_MODES
+    balance = str(getattr(goal, "balance", "")).strip() or DEFAULT_BALANCE
+    if balance not in BALANCE_MODES:
+        raise GoalError(f"unknown balance '{balance}': expected one of {', '.join(BALANCE_MODES)}")
     return ResolvedGoal(method, delta_alpha, candidates, step_size, max_iterations, int(goal.seed),
-                        threshold, repetitions, run_name)
+                        threshold, repetitions, run_name, balance)

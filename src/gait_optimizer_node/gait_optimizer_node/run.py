@@ -66,12 +66,13 @@ class OptimizationRun:
 
     def execute(self) -> OptimizeGait.Result:
         g = self.goal
-        self.problem = problem_from_trajectories(*self.node.wait_references(self.goal_handle))
+        self.problem = problem_from_trajectories(*self.node.wait_references(self.goal_handle),
+                                                 balance=g.balance)
         self.run_name = g.run_name or f"{g.method}_{_dt.datetime.now():%Y%m%d_%H%M%S}_s{g.seed}"
         bag_path = self.node._start_recording(self.run_name)
         self.run_name = bag_path.name
         log = self.node.get_logger()
-        log.info(f"run {self.run_name}: {g.method}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
+        log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
                  f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}")
 
         zeros = np.zeros(len(self.problem.group_names))

@@ -58,10 +58,11 @@ def test_filtered_blend_has_flat_coplanar_feet_in_double_support_and_keeps_the_c
     assert np.abs(p[ds, 2]).max() < 1e-3                          # on one plane within 1 mm
     com = bf.support_com(out)
     assert np.abs(com[:, 0] - bf.reference_com[:, 0]).max() < 1e-3
-    # only leg joints move; waist and arms keep the Eq. 3 values
-    legs = [k for k, n in enumerate(g.joint_names) if "leg_joint" in n]
-    others = [k for k in range(len(g.joint_names)) if k not in legs]
-    assert np.array_equal(out[:, others], raw[:, others])
+    # only the leg joints below the hip yaw move; waist, hip yaw and arms keep the Eq. 3 values
+    from gait_sim_node.balance import LEG_JOINTS
+    others = [k for k, n in enumerate(g.joint_names) if n not in LEG_JOINTS]
+    assert len(others) == 11
+    assert np.allclose(out[:, others], raw[:, others], atol=1e-9, rtol=0)
     # the similarity is the explicit Eq. 4 of what is executed, not the closed form
     assert balanced.similarity(a) == pytest.approx(explicit_similarity(balanced.robot, balanced.human, out))
     assert balanced.similarity(a) != pytest.approx(similarity(a, balanced.weights), rel=1e-3)

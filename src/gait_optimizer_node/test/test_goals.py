@@ -35,7 +35,14 @@ def test_explicit_values_are_kept():
     ({"repetitions": 1000}, "repetitions"),
     ({"run_name": "../escape"}, "run_name"),
     ({"convergence_threshold": -1.0}, "convergence_threshold"),
+    ({"balance": "zmp"}, "unknown balance"),
 ])
 def test_bad_goals_name_the_problem(fields, word):
     with pytest.raises(GoalError, match=word):
         resolve_goal(goal(**fields))
+
+
+def test_balance_defaults_to_the_filter_and_the_paper_path_stays_selectable():
+    assert resolve_goal(goal()).balance == "com"
+    assert resolve_goal(goal(balance="none")).balance == "none"
+    assert resolve_goal(goal(balance=" com ")).balance == "com"

@@ -223,12 +223,16 @@ class BalanceFilter:
             reps = T // period
             if (np.allclose(pos, np.tile(pos[:period], (reps, 1)), atol=1e-9)
                     and np.allclose(self.reference, np.tile(self.reference[:period], (reps, 1)), atol=1e-9)):
-                # two passes over the cycle: the second starts warm from the end of the first
-                once = self._filter(np.concatenate([pos[:period], pos[:period]]), 0, 2 * period, period)
-                return np.tile(once[period:], (reps, 1))
+                # the cycle's last tenth first, so that sample 0 starts warm from its predecessor
+                lead = max(1, period // 10)
+                cyc = np.concatenate([pos[period - lead:period], pos[:period]])
+                once = self._filter(cyc, period - lead, 2 * period, period, offset=period - lead)
+                return np.tile(once[lead:], (reps, 1))
         return self._filter(pos, 0, T, T)
 
-    def _filter(self, pos: np.ndarray, start: int, stop: int, period: int) -> np.ndarray:
+    def _filter(self, pos: np.ndarray, start: int, stop: int, period: int, offset: int = 0) -> np.ndarray:
+        """Filter rows of ``pos``; row t - offset is schedule sample t (t in [start, stop)), whose
+        contact schedule and CoM target are the reference's sample t mod period."""
         cfg = self.config
         d, m = self.data, self.model
         self._reset()
@@ -245,7 +249,7 @@ class BalanceFilter:
             k = t % period
             w_l = float(self.support_weight[k])
             stance, swing = (0, 1) if w_l >= 0.5 else (1, 0)
-            q_cand = pos[t]
+            q_cand = pos[t - offset]
             leg_cand = q_cand[self._leg_cols]
             # the targets from the candidate itself
             self._fk(q_cand)
@@ -298,7 +302,7 @@ class BalanceFilter:
                 q[self._leg_cols] = np.clip(x + step, self._lo, self._hi)
                 if float(np.abs(e).max()) < 1e-5 and big < 1e-5:
                     break
-            out[t] = q
+            out[t - offset] = q
             warm = q[self._leg_cols] - leg_cand
         return out
 
