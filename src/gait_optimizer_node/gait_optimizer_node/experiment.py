@@ -65,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
     p.add_argument("--balance", default="none", choices=("none", "com"),
                    help="none: Eq. 3 as published; com: Eq. 3 + the balance filter (gait_sim_node.balance)")
+    p.add_argument("--stabilizer", default="none", choices=("none", "ankle"),
+                   help="none: open-loop trials as in the paper; ankle: IMU ankle stabiliser (gait_sim_node.trial)")
     p.add_argument("--out", default="", help="output folder (default: out/experiment/<time>)")
     return p
 
@@ -105,7 +107,8 @@ def run_experiment(args) -> pathlib.Path:
     total = len(args.methods) * args.restarts
     # One process pool for the whole experiment; every restart resets it to its own seed.
     with LocalEvaluator(problem, gait, repetitions=args.repetitions, threshold=args.threshold,
-                        workers=args.workers, seed=args.seed * 7919 + 17) as evaluator:
+                        workers=args.workers, seed=args.seed * 7919 + 17,
+                        stabilizer=args.stabilizer) as evaluator:
         base = evaluator.evaluate_full([np.zeros(len(problem.group_names))])[0]
         swing0 = float(np.mean(base.lateral_swing))
         bar = tqdm(total=total, desc="restarts", unit="run", dynamic_ncols=True)

@@ -21,6 +21,8 @@ DEFAULT_MAX_ITERATIONS = 40
 #: Blend modes (``problem.BALANCE_MODES``) and the default of a goal that leaves ``balance`` empty:
 #: the balance filter, our best option (measurements in the gait_optimizer_node README).
 DEFAULT_BALANCE = "com"
+#: Stabiliser of a goal that leaves ``stabilizer`` empty (``gait_sim_node.trial.STABILIZERS``).
+DEFAULT_STABILIZER = "ankle"
 DEFAULT_REPETITIONS = 5
 MAX_REPETITIONS = 100
 
@@ -41,6 +43,7 @@ class ResolvedGoal:
     repetitions: int
     run_name: str
     balance: str = DEFAULT_BALANCE
+    stabilizer: str = DEFAULT_STABILIZER
 
 
 def resolve_goal(goal) -> ResolvedGoal:
@@ -82,5 +85,9 @@ def resolve_goal(goal) -> ResolvedGoal:
     balance = str(getattr(goal, "balance", "")).strip() or DEFAULT_BALANCE
     if balance not in BALANCE_MODES:
         raise GoalError(f"unknown balance '{balance}': expected one of {', '.join(BALANCE_MODES)}")
+    from gait_sim_node.trial import STABILIZERS
+    stabilizer = str(getattr(goal, "stabilizer", "")).strip() or DEFAULT_STABILIZER
+    if stabilizer not in STABILIZERS:
+        raise GoalError(f"unknown stabilizer '{stabilizer}': expected one of {', '.join(STABILIZERS)}")
     return ResolvedGoal(method, delta_alpha, candidates, step_size, max_iterations, int(goal.seed),
-                        threshold, repetitions, run_name, balance)
+                        threshold, repetitions, run_name, balance, stabilizer)

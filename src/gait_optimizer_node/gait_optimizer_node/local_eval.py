@@ -17,19 +17,21 @@ from gait_optimizer_node.problem import Evaluation, GaitProblem
 _PROCESS_RUNNER = None
 
 
-def make_runner(initial_gait=None, noise_scale: float = 1.0):
-    """A TrialRunner on the default model with the given initial gait (default: the CPG gait)."""
+def make_runner(initial_gait=None, noise_scale: float = 1.0, stabilizer: str = "none"):
+    """A TrialRunner on the default model with the given initial gait (default: the CPG gait) and
+    stabiliser (``gait_sim_node.trial.STABILIZERS``)."""
     from gait_sim_node import trial
     from gait_sim_node.gait import cpg_gait
     gait = initial_gait if initial_gait is not None else cpg_gait()
     from gait_sim_node.trial import scaled_noise
     noise = scaled_noise(noise_scale)
-    return trial.TrialRunner(initial_gait=gait, noise=noise, timing=trial.TrialTiming.for_gait(gait))
+    return trial.TrialRunner(initial_gait=gait, noise=noise, timing=trial.TrialTiming.for_gait(gait),
+                             stabilizer=trial.stabilizer_config(stabilizer))
 
 
-def _init_process(initial_gait, noise_scale):
+def _init_process(initial_gait, noise_scale, stabilizer):
     global _PROCESS_RUNNER
-    _PROCESS_RUNNER = make_runner(initial_gait, noise_scale)
+    _PROCESS_RUNNER = make_runner(initial_gait, noise_scale, stabilizer)
 
 
 def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float,
@@ -61,7 +63,7 @@ class LocalEvaluator:
     """``evaluate(list of alpha (G,)) -> list[bool]`` on a process pool; keeps every evaluation."""
 
     def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = 5, threshold: float = 0.5,
-                 workers: int = 1, noise_scale: float = 1.0, seed: int = 0):
+                 workers: int = 1, noise_scale: float = 1.0, seed: int = 0, stabilizer: str = "none"):
         self.problem = problem
         self.initial_gait = initial_gait
         self.repetitions = int(repetitions)
@@ -72,11 +74,11 @@ class LocalEvaluator:
         self._workers = max(1, int(workers))
         if self._workers > 1:
             self._pool = mp.get_context("spawn").Pool(self._workers, initializer=_init_process,
-                                                      initargs=(initial_gait, noise_scale))
+                                                      initargs=(initial_gait, noise_scale, stabilizer))
             self._runner = None
         else:
             self._pool = None
-            self._runner = make_runner(initial_gait, noise_scale)
+            self._runner = make_runner(initial_gait, noise_scale, stabilizer)
 
     def reset(self, seed: int) -> None:
         """Start a new, independent sequence of evaluations (a restart) on the same pool."""

@@ -7,7 +7,8 @@ stable, and alpha = 1 is tried first. Stability is judged the way the optimiser 
 (``local_eval.judge``: ``--repetitions`` noisy runs, falls plus the Eq. 2 regularity at g).
 
 Each study is run for every ``--balance`` mode (``none`` = Eq. 3 as published, ``com`` = the balance
-filter) and every ``--noise`` scale (1 = the simulator's default noise, 0 = none). For the largest
+filter), every ``--stabilizer`` (``none`` = open-loop trials as in the paper, ``ankle`` = the IMU
+ankle stabiliser) and every ``--noise`` scale (1 = the simulator's default noise, 0 = none). For the largest
 stable alpha (``alpha_max``) and for the first unstable alpha above it (``alpha_fail``) the study
 records:
 
@@ -137,28 +138,29 @@ def largest_stable(judge_at, resolution: float) -> tuple[Probe, Probe | None, in
 _WORKER = {}
 
 
-def _init_worker(balance_modes, noise_scales, reference, cycles):
+def _init_worker(balance_modes, noise_scales, stabilizers, reference, cycles):
     from gait_optimizer_node.experiment import load_problem
     from gait_optimizer_node.local_eval import make_runner
     problems = {b: load_problem(reference, cycles, b) for b in balance_modes}
     gait = next(iter(problems.values()))[1]
     _WORKER["problems"] = {b: p for b, (p, _) in problems.items()}
     _WORKER["gait"] = gait
-    _WORKER["runners"] = {s: make_runner(gait, s) for s in set(noise_scales) | {0.0}}
+    _WORKER["runners"] = {(s, st): make_runner(gait, s, st) for s in set(noise_scales) | {0.0}
+                          for st in stabilizers}
 
 
 def _run_study(job):
-    study, balance, noise, repetitions, threshold, resolution, seed = job
+    study, balance, stabilizer, noise, repetitions, threshold, resolution, seed = job
     problem = _WORKER["problems"][balance]
     gait = _WORKER["gait"]
-    runner, quiet = _WORKER["runners"][noise], _WORKER["runners"][0.0]
+    runner, quiet = _WORKER["runners"][(noise, stabilizer)], _WORKER["runners"][(0.0, stabilizer)]
     groups = STUDIES[study]
 
     def judge_at(a):
         return probe(problem, runner, quiet, gait, study_alpha(groups, a), a, repetitions, threshold, seed)
 
     ok, fail, n = largest_stable(judge_at, resolution)
-    return study, balance, noise, ok, fail, n
+    return study, balance, stabilizer, noise, ok, fail, n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -167,7 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
                                             "with fall reasons, stance-sole tilt, table and plot.")
     p.add_argument("--studies", nargs="*", default=list(STUDIES), choices=list(STUDIES))
     p.add_argument("--balance", nargs="*", default=["none", "com"], choices=["none", "com"])
-    p.add_argument("--noise", nargs="*", type=float, default=[1.0, 0.0],
+    p.add_argument("--stabilizer", nargs="*", default=["none", "ankle"], choices=["none", "ankle"],
+                   help="none = open-loop trials (the paper), ankle = IMU ankle stabiliser")
+    p.add_argument("--noise", nargs="*", type=float, default=[1.0],
                    help="noise scales (1 = default simulator noise, 0 = none)")
     p.add_argument("--repetitions", type=int, default=5, help="runs per stability evaluation (paper: 5)")
     p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g")
@@ -197,9 +201,10 @@ def run_margin(args) -> list[dict]:
     _check_args(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(s, b, float(n), args.repetitions, args.threshold, args.resolution, args.seed)
-            for b in args.balance for n in args.noise for s in args.studies]
-    initargs = (tuple(args.balance), tuple(float(n) for n in args.noise), list(args.reference), args.cycles)
+    jobs = [(s, b, st, float(n), args.repetitions, args.threshold, args.resolution, args.seed)
+            for b in args.balance for st in args.stabilizer for n in args.noise for s in args.studies]
+    initargs = (tuple(args.balance), tuple(float(n) for n in args.noise), tuple(args.stabilizer),
+                list(args.reference), args.cycles)
     rows = []
     bar = tqdm(total=len(jobs), desc="margin studies", unit="study", dynamic_ncols=True)
     if args.workers > 1:
@@ -210,8 +215,8 @@ def run_margin(args) -> list[dict]:
         _init_worker(*initargs)
         results = map(_run_study, jobs)
     try:
-        for study, balance, noise, ok, fail, n in results:
-            rows.append(_row(study, balance, noise, ok, fail, n))
+        for study, balance, stabilizer, noise, ok, fail, n in results:
+            rows.append(_row(study, balance, stabilizer, noise, ok, fail, n))
             bar.set_postfix(study=study, balance=balance, alpha_max=f"{ok.alpha:.2f}")
             bar.update(1)
     finally:
@@ -223,9 +228,10 @@ def run_margin(args) -> list[dict]:
     return rows
 
 
-def _row(study, balance, noise, ok: Probe, fail: Probe | None, n: int) -> dict:
+def _row(study, balance, stabilizer, noise, ok: Probe, fail: Probe | None, n: int) -> dict:
     f = fail or Probe(alpha=math.nan, stable=True)
-    return {"study": study, "groups": "+".join(STUDIES[study]), "balance": balance, "noise": noise,
+    return {"study": study, "groups": "+".join(STUDIES[study]), "balance": balance,
+            "stabilizer": stabilizer, "noise": noise,
             "alpha_max": ok.alpha, "similarity_at_max": ok.similarity, "lateral_swing_at_max_m": ok.lateral_swing,
             "sole_pitch_at_max_deg": ok.sole_pitch, "sole_roll_at_max_deg": ok.sole_roll,
             "alpha_fail": f.alpha, "fail_reason": f.reason, "fall_time_s": f.fall_time,
@@ -243,7 +249,7 @@ def _write(out: pathlib.Path, rows: list[dict]) -> None:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    cols = ["study", "balance", "noise", "alpha_max", "similarity_at_max", "sole_pitch_at_max_deg",
+    cols = ["study", "balance", "stabilizer", "noise", "alpha_max", "similarity_at_max", "sole_pitch_at_max_deg",
             "sole_roll_at_max_deg", "alpha_fail", "fall_time_s", "sole_pitch_at_fail_deg", "fail_reason"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in rows]
@@ -252,14 +258,14 @@ def _write(out: pathlib.Path, rows: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     studies = list(dict.fromkeys(r["study"] for r in rows))
-    configs = list(dict.fromkeys((r["balance"], r["noise"]) for r in rows))
+    configs = list(dict.fromkeys((r["balance"], r["stabilizer"], r["noise"]) for r in rows))
     fig, ax = plt.subplots(figsize=(max(8, 0.7 * len(studies) * max(1, len(configs)) / 2), 4.5))
     width = 0.8 / len(configs)
-    for k, (b, n) in enumerate(configs):
-        vals = [next((r["alpha_max"] for r in rows if r["study"] == s and r["balance"] == b and r["noise"] == n),
-                     np.nan) for s in studies]
+    for k, (b, st, n) in enumerate(configs):
+        vals = [next((r["alpha_max"] for r in rows if r["study"] == s and r["balance"] == b
+                      and r["stabilizer"] == st and r["noise"] == n), np.nan) for s in studies]
         ax.bar(np.arange(len(studies)) + (k - (len(configs) - 1) / 2) * width, vals, width,
-               label=f"blend {b}, noise x{n:g}")
+               label=f"balance {b}, stabilizer {st}, noise x{n:g}")
     ax.set_xticks(np.arange(len(studies)))
     ax.set_xticklabels(studies, rotation=40, ha="right")
     ax.set_ylabel("largest stable alpha")

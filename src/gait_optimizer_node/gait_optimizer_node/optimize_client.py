@@ -28,6 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repetitions", type=int, default=0, help="runs per stability evaluation; 0 = default (5)")
     p.add_argument("--balance", default="", choices=("", "none", "com"),
                    help="none = Eq. 3 as published, com = Eq. 3 + balance filter; default: the server's (com)")
+    p.add_argument("--stabilizer", default="", choices=("", "none", "ankle"),
+                   help="none = open-loop trials as in the paper, ankle = IMU ankle stabiliser; default: the server's (ankle)")
     p.add_argument("--run-name", default="", help="bag folder name under bags/ (default: generated)")
     p.add_argument("--server-timeout", type=float, default=30.0, help="seconds to wait for /optimize_gait")
     return p

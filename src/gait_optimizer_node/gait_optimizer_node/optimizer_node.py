@@ -165,7 +165,8 @@ class OptimizerNode(Node):
 
     # ---- candidate evaluation on the worker pool ------------------------------------------
     def evaluate_gaits(self, gaits: list[JointTrajectory], trial_ids: list[str], repetitions: int,
-                       seeds: list[int], goal_handle, max_workers: int = 0) -> list[Evaluation]:
+                       seeds: list[int], goal_handle, max_workers: int = 0,
+                       stabilizer: str = "none") -> list[Evaluation]:
         """Run each gait on a free sim worker (in parallel), wait for its trial verdict."""
         workers = self._workers[:max_workers] if max_workers > 0 else self._workers
         for w in workers:
@@ -185,7 +186,7 @@ class OptimizerNode(Node):
                     continue
                 k = pending.pop(0)
                 goal = ExecuteGait.Goal(trial_id=trial_ids[k], gait=gaits[k], repetitions=repetitions,
-                                        seed=int(seeds[k]) % 2**32, use_seed=True)
+                                        seed=int(seeds[k]) % 2**32, use_seed=True, stabilizer=stabilizer)
                 inflight[wi] = {"k": k, "send": worker.send_goal_async(goal), "handle": None,
                                 "result": None, "t_result": None}
             for wi in list(inflight):

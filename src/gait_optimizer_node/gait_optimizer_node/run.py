@@ -42,7 +42,7 @@ class OptimizationRun:
         from gait_optimizer_node.optimizer_node import Cancelled
         try:
             out = self.node.evaluate_gaits(gaits, ids, g.repetitions, seeds, self.goal_handle,
-                                           max_workers=self.workers)
+                                           max_workers=self.workers, stabilizer=g.stabilizer)
         except Cancelled:
             raise OptimizationCancelled()
         self.evaluations.extend(out)
@@ -72,7 +72,7 @@ class OptimizationRun:
         bag_path = self.node._start_recording(self.run_name)
         self.run_name = bag_path.name
         log = self.node.get_logger()
-        log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
+        log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, stabilizer {g.stabilizer}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
                  f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}")
 
         zeros = np.zeros(len(self.problem.group_names))

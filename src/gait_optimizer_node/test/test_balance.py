@@ -57,7 +57,12 @@ def test_filtered_blend_has_flat_coplanar_feet_in_double_support_and_keeps_the_c
     assert np.degrees(np.abs(tilt[ds, :2]).max()) < 1.0          # soles parallel within 1 deg
     assert np.abs(p[ds, 2]).max() < 1e-3                          # on one plane within 1 mm
     com = bf.support_com(out)
-    assert np.abs(com[:, 0] - bf.reference_com[:, 0]).max() < 1e-3
+    spc = g.samples_per_cycle
+    target = np.tile(bf.com_target(raw[:spc], spc), (g.n_cycles, 1))
+    err = np.abs(com[:, :2] - target[:, :2])
+    # on its target within 1 mm at 99 % of the samples; a few samples where a joint limit binds miss by more
+    assert np.percentile(err, 99) < 1e-3 and err.max() < 5e-3
+    assert np.allclose(target[:, 1], bf.reference_com[:, 1], atol=1e-4)  # lateral: the initial gait's
     # only the leg joints below the hip yaw move; waist, hip yaw and arms keep the Eq. 3 values
     from gait_sim_node.balance import LEG_JOINTS
     others = [k for k, n in enumerate(g.joint_names) if n not in LEG_JOINTS]
@@ -101,3 +106,13 @@ def test_filter_refuses_bad_trajectories(setting):
     bad[3, 4] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         bf(bad)
+
+
+def test_zmp_target_is_the_initial_gaits_com_for_the_initial_gait_and_moves_with_longer_steps(setting):
+    g, faithful, balanced = setting
+    bf = balanced.balance_filter()
+    spc = g.samples_per_cycle
+    assert np.allclose(bf.com_target(g.positions[:spc], spc), bf.reference_com[:spc], atol=1e-12)
+    longer = faithful.gait(_alpha(hip_pitch=1.0, knee=1.0, ankle_pitch=1.0))[:spc]
+    span = np.ptp(bf.com_target(longer, spc)[:, 0])
+    assert span > np.ptp(bf.reference_com[:spc, 0]) + 0.005    # the CoM travels farther per step

@@ -29,12 +29,14 @@ def test_margin_command_writes_table_csv_and_plot(tmp_path):
     rows = margin.run_margin(margin.build_parser().parse_args(
         ["--studies", "hip_pitch", "--balance", "none", "com", "--noise", "0", "--repetitions", "1",
          "--resolution", "0.25", "--workers", "1", "--out", str(tmp_path)]))
-    assert {r["balance"] for r in rows} == {"none", "com"}
+    assert {(r["balance"], r["stabilizer"]) for r in rows} == {(b, s) for b in ("none", "com")
+                                                              for s in ("none", "ankle")}
     for r in rows:
         assert 0.0 <= r["alpha_max"] <= 1.0
         if r["alpha_max"] < 1.0:
             assert r["fail_reason"] and r["alpha_fail"] > r["alpha_max"]
-        assert math.isfinite(r["sole_pitch_at_max_deg"])
+        if r["alpha_max"] > 0:          # alpha 0 is the initial gait, taken as stable unjudged
+            assert math.isfinite(r["sole_pitch_at_max_deg"])
     for f in ("margin.csv", "margin.md", "margin.png"):
         assert (tmp_path / f).stat().st_size > 100
 

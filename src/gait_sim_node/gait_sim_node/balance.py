@@ -18,7 +18,7 @@ hold. Ours does this per sample, for an open-loop trial:
 
     minimise  sum_j  W_j (q_j - q_cand_j)^2        over the 10 leg joints below the hip yaw
     subject to  R_rel = R_target, p_rel = p_target   (pose of the swing sole in the stance sole's frame)
-                c_x   = c_x_ref                     (CoM along the stance sole, like the initial gait)
+                c_x   = c_x_ref,  c_y = c_y_ref      (CoM over the support, see below)
 
 - R_rel and p_rel are the swing sole's orientation and position relative to the stance sole.
 - Which foot is the stance foot, and when both are, comes from the *initial* gait. Its contact
@@ -29,9 +29,9 @@ hold. Ours does this per sample, for an open-loop trial:
 - In single support the swing sole keeps the candidate's own tilt, scaled by the lift the initial
   gait has at that instant, so it is flat again at touchdown. Its height is at least the initial
   gait's lift, so the foot clears the floor.
-- c_x_ref is the initial gait's CoM in the same support frame. On request (axes "pitch", "roll") the
-  lateral CoM c_y is kept as well. By default it is not: the lateral sway is what the method is
-  meant to reduce.
+- c_x_ref follows the cart-table (ZMP) solution over the candidate's own footsteps
+  (``BalanceFilter.com_target``); with ``com_target="static"`` it is the initial gait's CoM in the
+  same support frame. The lateral CoM c_y is held at the initial gait's profile (axis "roll").
 - The joint weights W_j are uniform by default. Weighting by each joint's share of the Eq. 4
   distance was tried. It lets the filter balance a sagittal blend with 20-50 deg of hip roll and
   ankle roll (they carry almost no distance), which tips the robot over sideways.
@@ -70,8 +70,11 @@ SOLE_SITES: tuple[str, str] = ("l_foot", "r_foot")
 class BalanceFilterConfig:
     """Options of the balance filter.
 
-    axes: CoM coordinates held at the initial gait's. ("pitch",) holds the sagittal CoM, which is
-        the default. ("pitch", "roll") holds the lateral CoM too.
+    axes: CoM coordinates the filter holds: "pitch" the sagittal CoM (on the ``com_target``), "roll" the
+        lateral CoM (on the initial gait's profile). Both by default: with the sagittal one alone,
+        the knee at alpha 0.5 fell sideways in 5 of 5 runs; with both it held (ankle stabiliser on).
+    com_target: "zmp" (default): the sagittal CoM follows the cart-table solution over the candidate's
+        own footsteps (``BalanceFilter.com_target``); "static": the initial gait's CoM profile.
     contact_scale: m, the sole height difference over which support passes from one foot to the
         other (tanh scale). The CPG lifts its feet by 20 mm.
     iterations: at most this many Gauss-Newton steps per sample (each sample is warm-started
@@ -81,13 +84,16 @@ class BalanceFilterConfig:
         carry no Eq. 4 distance from absorbing the whole correction.
     """
 
-    axes: tuple[str, ...] = ("pitch",)
+    axes: tuple[str, ...] = ("pitch", "roll")
     contact_scale: float = 0.004
+    com_target: str = "zmp"
     iterations: int = 12
     weight_floor: float = 0.05
     max_step: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.com_target not in ("zmp", "static"):
+            raise ValueError(f"com_target must be 'zmp' or 'static', got {self.com_target!r}")
         if not self.axes or any(a not in ("pitch", "roll") for a in self.axes):
             raise ValueError(f"balance axes must be a non-empty subset of ('pitch', 'roll'), got {self.axes}")
         if not (self.contact_scale > 0 and self.iterations >= 1 and self.weight_floor > 0):
@@ -113,14 +119,18 @@ class BalanceFilter:
     model: a HOAP-2 model (``load_model()``). Only kinematics are used, on a private MjData.
     joint_names: (J,) the columns of every trajectory passed in. They must include ``LEG_JOINTS``.
     reference: (T, J) radians, the initial (stable) gait.
+    dt: s, sample spacing of the trajectories (the control period).
     joint_weights: optional (J,) weights of the cost. The default is uniform; pass Eq. 4 distances
         (``similarity.joint_distances(robot, human)``) to keep the similarity.
     """
 
     def __init__(self, model: mujoco.MjModel, joint_names: Sequence[str], reference: np.ndarray,
                  joint_weights: Optional[np.ndarray] = None,
-                 config: BalanceFilterConfig = BalanceFilterConfig()):
+                 config: BalanceFilterConfig = BalanceFilterConfig(), dt: float = 0.01):
         self.model = model
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be > 0, got {dt}")
+        self.dt = float(dt)
         self.data = mujoco.MjData(model)
         self.config = config
         self.joint_names = tuple(joint_names)
@@ -189,18 +199,7 @@ class BalanceFilter:
     def relative_sole_pose(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pose of the swing sole in the stance sole's frame per sample (stance = the initial gait's
         support foot): (T, 3) position [m] and (T, 3) tilt of its normal [rad] (about y, about x, 0)."""
-        pos = self._check(positions)
-        self._reset()
-        out_p, out_r = [], []
-        for q, w in zip(pos, self.support_weight):
-            self._fk(q)
-            s, o = (self._sites if w >= 0.5 else self._sites[::-1])
-            Rs = self.data.site_xmat[s].reshape(3, 3)
-            Ro = self.data.site_xmat[o].reshape(3, 3)
-            out_p.append(Rs.T @ (self.data.site_xpos[o] - self.data.site_xpos[s]))
-            n = Rs.T @ Ro[:, 2]
-            out_r.append(np.array([np.arctan2(n[0], n[2]), -np.arctan2(n[1], n[2]), 0.0]))
-        return np.array(out_p), np.array(out_r)
+        return self._relative_pose(self._check(positions), self.support_weight)
 
     def _check(self, positions) -> np.ndarray:
         pos = np.asarray(positions, dtype=float)
@@ -226,11 +225,71 @@ class BalanceFilter:
                 # the cycle's last tenth first, so that sample 0 starts warm from its predecessor
                 lead = max(1, period // 10)
                 cyc = np.concatenate([pos[period - lead:period], pos[:period]])
-                once = self._filter(cyc, period - lead, 2 * period, period, offset=period - lead)
+                target = self.com_target(pos[:period], period)
+                once = self._filter(cyc, period - lead, 2 * period, period, offset=period - lead,
+                                    com_target=target)
                 return np.tile(once[lead:], (reps, 1))
         return self._filter(pos, 0, T, T)
 
-    def _filter(self, pos: np.ndarray, start: int, stop: int, period: int, offset: int = 0) -> np.ndarray:
+    def com_target(self, cycle: np.ndarray, period: int) -> np.ndarray:
+        """(period, 3) [m] the CoM target in the support frame for one periodic cycle (period, J).
+
+        With ``com_target`` "static" this is the initial gait's support-relative CoM. With "zmp"
+        (cart-table model, our choice), the support point is followed through the cycle in world
+        coordinates: each touchdown advances the stance foot by the candidate's step. The ZMP is
+        then kept where the initial gait keeps it relative to the support. The sagittal CoM that
+        produces that ZMP is the periodic solution of x - (h/g) x'' = x_zmp, found by FFT,
+        X(w) = X_zmp(w) / (1 + (h/g) w^2), after removing the walk's mean progression (a ramp
+        solves the equation by itself). The result is applied as a change against the same
+        construction for the initial gait, so the initial gait keeps its own CoM exactly. Longer
+        human-like steps thus move the CoM smoothly from foot to foot, instead of keeping the
+        CPG's +-1.5 cm over each foot and jumping in double support.
+        """
+        ref = self.reference_com[:period].copy()
+        if self.config.com_target == "static":
+            return ref
+        delta = self._cart_table(cycle, period) - self._cart_table(self.reference[:period], period)
+        ref[:, 0] += delta
+        return ref
+
+    def _cart_table(self, cycle: np.ndarray, period: int) -> np.ndarray:
+        """(period,) [m] support-relative sagittal CoM of the cart-table walk over the candidate's
+        footsteps (see ``com_target``)."""
+        w = self.support_weight[:period]
+        stance_left = w >= 0.5
+        p_rel, _ = self._relative_pose(cycle, w)
+        step_x = p_rel[:, 0]
+        # world x of the stance foot: advances by the swing foot's relative x at every change of stance
+        switch = np.flatnonzero(stance_left != np.roll(stance_left, 1))
+        x_stance = np.zeros(period)
+        for k in switch:
+            x_stance[k:] += step_x[k - 1]
+        advance = float(sum(step_x[k - 1] for k in switch))
+        w_s = np.where(stance_left, w, 1.0 - w)
+        support = x_stance + (1.0 - w_s) * step_x
+        zmp = support + self.reference_com[:period, 0]
+        t = np.arange(period)
+        ramp = advance * t / period
+        h = float(np.mean(self.reference_com[:period, 2]))
+        omega = 2 * np.pi * np.fft.rfftfreq(period, d=self.dt)
+        com = np.fft.irfft(np.fft.rfft(zmp - ramp) / (1.0 + (h / 9.81) * omega ** 2), n=period) + ramp
+        return com - support
+
+    def _relative_pose(self, positions: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._reset()
+        out_p, out_r = [], []
+        for q, w in zip(positions, weights):
+            self._fk(q)
+            s, o = (self._sites if w >= 0.5 else self._sites[::-1])
+            Rs = self.data.site_xmat[s].reshape(3, 3)
+            Ro = self.data.site_xmat[o].reshape(3, 3)
+            out_p.append(Rs.T @ (self.data.site_xpos[o] - self.data.site_xpos[s]))
+            n = Rs.T @ Ro[:, 2]
+            out_r.append(np.array([np.arctan2(n[0], n[2]), -np.arctan2(n[1], n[2]), 0.0]))
+        return np.array(out_p), np.array(out_r)
+
+    def _filter(self, pos: np.ndarray, start: int, stop: int, period: int, offset: int = 0,
+                com_target: Optional[np.ndarray] = None) -> np.ndarray:
         """Filter rows of ``pos``; row t - offset is schedule sample t (t in [start, stop)), whose
         contact schedule and CoM target are the reference's sample t mod period."""
         cfg = self.config
@@ -261,7 +320,7 @@ class BalanceFilter:
             # by the initial gait's lift (flat at touchdown and lift-off); yaw about it stays free
             n_t = _scaled_tilt(Rs.T @ Rw[:, 2], min(1.0, lift / h_max))
             p_t = np.array([p_rel[0], p_rel[1], max(p_rel[2], lift) if lift > 1e-4 else 0.0])
-            c_t = self.reference_com[k, self._coords]
+            c_t = (self.reference_com if com_target is None else com_target)[k, self._coords]
             q = q_cand.copy()
             q[self._leg_cols] = np.clip(leg_cand + warm, self._lo, self._hi)
             for _ in range(cfg.iterations):

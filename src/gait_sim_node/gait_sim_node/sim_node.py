@@ -596,6 +596,7 @@ class SimNode(Node):
             if not goal.trial_id:
                 # "" marks idle samples on foot_pressure: the stability monitor would ignore the trial
                 raise ValueError("trial_id must not be empty")
+            trial_mod.stabilizer_config(goal.stabilizer)
             if goal.repetitions > MAX_REPETITIONS:
                 raise ValueError(f"repetitions {goal.repetitions} > {MAX_REPETITIONS}")
             trajectory_to_gait(goal.gait, self.initial_gait, self.model)
@@ -618,6 +619,7 @@ class SimNode(Node):
         result = ExecuteGait.Result()
         candidate = trajectory_to_gait(goal.gait, self.initial_gait)   # validated in _on_goal
         reps = int(goal.repetitions) or int(self._param("repetitions_default"))
+        self.runner.stabilizer = trial_mod.stabilizer_config(goal.stabilizer)   # validated in _on_goal
         noise = float(self._param("noise"))
         if noise != self._noise_scale:
             self.runner.noise = scaled_noise(noise)

@@ -148,6 +148,47 @@ class FallConfig:
     nonfoot_contact: bool = True
 
 
+#: Stabiliser names as goals and command lines give them: "none" = open loop, as in the paper.
+STABILIZERS: tuple[str, ...] = ("none", "ankle")
+
+
+def stabilizer_config(name: str) -> "Optional[StabilizerConfig]":
+    """The ``StabilizerConfig`` of a stabiliser name ("" counts as "none"); ValueError if unknown."""
+    name = (name or "none").strip()
+    if name not in STABILIZERS:
+        raise ValueError(f"unknown stabilizer '{name}': expected one of {', '.join(STABILIZERS)}")
+    return None if name == "none" else StabilizerConfig()
+
+
+@dataclass(frozen=True)
+class StabilizerConfig:
+    """An ankle-strategy stabiliser under the joint trajectories (our design, off by default).
+
+    Small servo humanoids do not walk open loop: the stance leg's servos give way under load by a
+    few degrees, and the body rocks. The real HOAP-2 and its kind close a loop from the chest
+    IMU to the ankles. At every control sample, e is the torso tilt (pitch, roll) read from the IMU
+    minus the tilt the commanded trajectory plans relative to the stance sole (``planned_tilt``),
+    and w is the gyro rate. The ankles get
+
+        stance ankle += k_p e + k_d w      pushes the body back over the foot
+        swing ankle  += -k_level e         keeps the swing sole as level as planned, so it lands flat
+
+    The two are mixed per foot by its share of the measured sole load (LF+LB vs RF+RB). Both act
+    on ankle pitch and ankle roll. A correction is limited to ``max_correction`` [rad]. Gains are
+    in rad/rad and rad/(rad/s).
+    """
+
+    k_p: float = 0.5
+    k_d: float = 0.05
+    k_level: float = 1.0
+    max_correction: float = 0.2
+
+    def __post_init__(self) -> None:
+        vals = (self.k_p, self.k_d, self.k_level, self.max_correction)
+        if not all(math.isfinite(v) and v >= 0 for v in vals) or self.max_correction <= 0:
+            raise ValueError(f"stabilizer gains must be finite and >= 0 (max_correction > 0), got {vals}")
+
+
 @dataclass
 class Sample:
     """One control sample of a run, passed to ``on_sample`` (for publishing).
@@ -294,9 +335,11 @@ class TrialRunner:
 
     def __init__(self, model: Optional[mujoco.MjModel] = None, initial_gait: Optional[Gait] = None,
                  noise: NoiseConfig = NoiseConfig(), control_rate: float = 100.0,
-                 timing: TrialTiming = TrialTiming(), fall: FallConfig = FallConfig()):
+                 timing: TrialTiming = TrialTiming(), fall: FallConfig = FallConfig(),
+                 stabilizer: Optional[StabilizerConfig] = None):
         self.model = load_model() if model is None else model
         self.data = mujoco.MjData(self.model)
+        self.stabilizer = stabilizer
         self.control_rate = float(control_rate)
         self.noise = noise
         self.timing = timing
@@ -321,6 +364,12 @@ class TrialRunner:
         self.fall_sensors = fall_sensor_slice(m)
         self._torso_cols = np.arange(sensor_slice(m, "torso_pos").start, sensor_slice(m, "torso_pos").stop)
         self._quat_cols = np.arange(sensor_slice(m, "imu_quat").start, sensor_slice(m, "imu_quat").stop)
+        self._gyro_cols = np.arange(sensor_slice(m, "imu_gyro").start, sensor_slice(m, "imu_gyro").stop)
+        # stabiliser: ankle actuators (pitch, roll) of each foot, sole sites for the planned tilt
+        self._ankle_act = {side: np.asarray([self.act[ALL_JOINTS.index(f"{side}leg_joint_5")],
+                                             self.act[ALL_JOINTS.index(f"{side}leg_joint_6")]])
+                           for side in ("l", "r")}
+        self._sole_sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in ("l_foot", "r_foot")]
         # sensor ids in sensordata order (for naming the body in the fall reason)
         self._fall_sensor_ids = sorted((i for i in range(m.nsensor) if m.sensor(i).name.startswith("fall_")),
                                        key=lambda i: int(m.sensor_adr[i]))
@@ -382,6 +431,23 @@ class TrialRunner:
                 ext = m.geom_rbound[g]
             low = min(low, d.geom_xpos[g, 2] - ext)
         return 1.0 - low
+
+    def planned_tilt(self, targets: np.ndarray) -> np.ndarray:
+        """(N, 2) [rad] torso (chest) pitch and roll that the targets (N, 25, ALL_JOINTS order) plan
+        relative to the stance sole (the lower of the two soles), from forward kinematics on a
+        private MjData. Pitch + = chest leaning forward; roll + = rotation about +x."""
+        m = self.model
+        d = mujoco.MjData(m)
+        d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+        out = np.empty((len(targets), 2))
+        sl, sr = self._sole_sites
+        for i, q in enumerate(targets):
+            d.qpos[self.qadr] = q
+            mujoco.mj_kinematics(m, d)
+            s = sl if d.site_xpos[sl, 2] <= d.site_xpos[sr, 2] else sr
+            up = d.site_xmat[s].reshape(3, 3).T[:, 2]          # chest up axis in the sole frame
+            out[i] = (math.atan2(up[0], up[2]), math.atan2(-up[1], up[2]))
+        return out
 
     def schedule(self, candidate: Gait, rng: Optional[np.random.Generator] = None
                  ) -> tuple[np.ndarray, np.ndarray, slice]:
@@ -582,6 +648,8 @@ class TrialRunner:
                   ) -> Optional[RunOutcome]:
         m, d = self.model, self.data
         targets, phase, cand = self.schedule(candidate, rng)
+        stab = self.stabilizer
+        plan = self.planned_tilt(targets) if stab is not None else None
         self._reset(rng)
         N = len(targets)
         nstep = self.nstep
@@ -603,8 +671,27 @@ class TrialRunner:
         n_done = N
         step = mujoco.mj_step
         i0 = 0
+        if stab is not None:
+            qc, gc, pc = self._quat_cols, self._gyro_cols, self.padr
+            al, ar = self._ankle_act["l"], self._ankle_act["r"]
+            lim = stab.max_correction
+            lo, hi = self.ctrl_lo[np.argsort(act)], self.ctrl_hi[np.argsort(act)]
         for i in range(N):
             ctrl[:] = targets[i]
+            if stab is not None and i:
+                # ankle strategy from the IMU (see StabilizerConfig); sensordata is the last sample's
+                w_, x_, y_, z_ = sensordata[qc]
+                up = (2 * (x_ * z_ + w_ * y_), 2 * (y_ * z_ - w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_))
+                e = np.array((math.atan2(up[0], up[2]), math.atan2(-up[1], up[2]))) - plan[i - 1]
+                rate = np.array((sensordata[gc[1]], sensordata[gc[0]]))
+                p_ = sensordata[pc]
+                load = p_.sum()
+                f_l = (p_[0] + p_[1]) / load if load > 1e-6 else 0.5
+                u_st = np.clip(stab.k_p * e + stab.k_d * rate, -lim, lim)
+                u_sw = np.clip(-stab.k_level * e, -lim, lim)
+                ctrl[al] += f_l * u_st + (1 - f_l) * u_sw
+                ctrl[ar] += (1 - f_l) * u_st + f_l * u_sw
+                np.clip(ctrl, lo, hi, out=ctrl)
             step(m, d, nstep=nstep)
             rec[i] = sensordata
             if on_sample is not None:
