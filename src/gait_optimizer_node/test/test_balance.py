@@ -3,6 +3,11 @@ faithful Eq. 3/Eq. 4 path it must leave unchanged."""
 import numpy as np
 import pytest
 
+from gait_sim_node import trial
+from gait_sim_node.gait import cpg_gait
+from gait_sim_node.model import load_model
+from mocap_preprocessor_node.pipeline import default_reference
+
 from gait_optimizer_node.problem import GaitProblem
 from gait_optimizer_node.similarity import GROUP_NAMES, blend_groups, explicit_similarity, similarity
 
@@ -116,3 +121,38 @@ def test_zmp_target_is_the_initial_gaits_com_for_the_initial_gait_and_moves_with
     longer = faithful.gait(_alpha(hip_pitch=1.0, knee=1.0, ankle_pitch=1.0))[:spc]
     span = np.ptp(bf.com_target(longer, spc)[:, 0])
     assert span > np.ptp(bf.reference_com[:spc, 0]) + 0.005    # the CoM travels farther per step
+
+
+# ----------------------------------------------------------------------------- ankle stabiliser
+def test_stabilizer_keeps_the_initial_gait_stable_and_plans_an_upright_torso():
+    from stability_monitor_node.regularity import run_verdict
+    g = cpg_gait()
+    runner = trial.TrialRunner(initial_gait=g, stabilizer=trial.StabilizerConfig())
+    targets, _, _ = runner.schedule(g, None)
+    plan = runner.planned_tilt(targets)
+    assert np.degrees(np.abs(plan).max()) < 0.5          # the CPG keeps the chest upright
+    outs = runner.run(g, repetitions=3, seed=11)
+    assert not any(o.fell for o in outs)
+    assert all(run_verdict(o.pressures, o.n_cycles).stable for o in outs)
+
+
+def test_stabilizer_with_the_balance_filter_holds_a_knee_blend_that_falls_open_loop():
+    """The option's reason to exist: the knee half way to the human (alpha 0.5), balance-filtered,
+    falls in most open-loop runs and walks with the ankle stabiliser (measured over seeds 0-4:
+    3/5 falls open loop, 0/5 with the stabiliser)."""
+    import dataclasses
+    from gait_sim_node.balance import BalanceFilter
+    g = cpg_gait()
+    ref = default_reference(g.joint_names, g.times, g.positions)
+    alpha = np.zeros(len(g.joint_names))
+    for j in ("lleg_joint_4", "rleg_joint_4"):
+        alpha[g.joint_names.index(j)] = 0.5
+    blend = g.positions + alpha * (ref.positions - g.positions)
+    model = load_model()
+    pos = BalanceFilter(model, g.joint_names, g.positions)(blend, period=g.samples_per_cycle)
+    cand = trial.clip_to_limits(model, dataclasses.replace(g, positions=pos, source="candidate"))
+    open_loop = [o for k in range(5) for o in trial.TrialRunner(model=model, initial_gait=g).run(cand, 1, seed=k)]
+    closed_runner = trial.TrialRunner(initial_gait=g, stabilizer=trial.StabilizerConfig())
+    closed = [o for k in range(5) for o in closed_runner.run(cand, 1, seed=k)]
+    assert sum(o.fell for o in open_loop) >= 2
+    assert not any(o.fell for o in closed)

@@ -198,6 +198,8 @@ def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, sp
                            ["trial_id"]),
         "too many repetitions": (ExecuteGait.Goal(trial_id="bad", gait=gait_to_trajectory(good),
                                                   repetitions=100000), ["repetitions"]),
+        "unknown stabilizer": (ExecuteGait.Goal(trial_id="bad", gait=gait_to_trajectory(good), repetitions=1,
+                                                stabilizer="hip"), ["unknown stabilizer", "hip"]),
         "not whole cycles": (ExecuteGait.Goal(trial_id="bad", repetitions=1, gait=gait_to_trajectory(
             type(good)(joint_names=good.joint_names, times=good.times[:-7], positions=good.positions[:-7],
                        cycle_period=good.cycle_period, n_cycles=1))), ["wrong length"]),

@@ -4,6 +4,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from gait_sim_node import trial
 from gait_sim_node.gait import CPGParams, cpg_gait
 from gait_sim_node.model import ALL_JOINTS, WALKING_JOINTS, load_model
 from gait_sim_node.trial import (PHASE_BLEND_IN, PHASE_BLEND_OUT, PHASE_CANDIDATE, PHASE_IDLE,
@@ -254,3 +255,13 @@ def test_actuator_noise_has_the_configured_std_and_correlation_time():
     lag = int(round(runner.noise.actuator_tau * runner.control_rate))   # one correlation time
     rho = np.mean([np.corrcoef(y[:-lag, j], y[lag:, j])[0, 1] for j in range(25)])
     assert rho == pytest.approx(np.exp(-1.0), abs=0.05)
+
+
+# ----------------------------------------------------------------------------- ankle stabiliser
+def test_stabilizer_names_and_gains_are_checked():
+    assert trial.stabilizer_config("") is None and trial.stabilizer_config("none") is None
+    assert isinstance(trial.stabilizer_config("ankle"), trial.StabilizerConfig)
+    with pytest.raises(ValueError, match="unknown stabilizer 'hip'"):
+        trial.stabilizer_config("hip")
+    with pytest.raises(ValueError, match="gains"):
+        trial.StabilizerConfig(k_p=-1.0)
