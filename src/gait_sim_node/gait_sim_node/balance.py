@@ -87,11 +87,14 @@ class BalanceFilterConfig:
     axes: tuple[str, ...] = ("pitch", "roll")
     contact_scale: float = 0.004
     com_target: str = "zmp"
+    lateral_target: str = "initial"
     iterations: int = 12
     weight_floor: float = 0.05
     max_step: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.lateral_target not in ("initial", "candidate"):
+            raise ValueError(f"lateral_target must be 'initial' or 'candidate', got {self.lateral_target!r}")
         if self.com_target not in ("zmp", "static"):
             raise ValueError(f"com_target must be 'zmp' or 'static', got {self.com_target!r}")
         if not self.axes or any(a not in ("pitch", "roll") for a in self.axes):
@@ -246,6 +249,9 @@ class BalanceFilter:
         CPG's +-1.5 cm over each foot and jumping in double support.
         """
         ref = self.reference_com[:period].copy()
+        if self.config.lateral_target == "candidate":
+            # the lateral CoM the candidate's own (human-like) hip and ankle roll produce
+            ref[:, 1] = np.array([self._support_com(q, w) for q, w in zip(cycle, self.support_weight[:period])])[:, 1]
         if self.config.com_target == "static":
             return ref
         delta = self._cart_table(cycle, period) - self._cart_table(self.reference[:period], period)
