@@ -13,6 +13,10 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
+  <!-- the simulator's trial runner and balance filter, the human reference, the verdict functions -->
+  <exec_depend>gait_sim_node</exec_depend>
+  <exec_depend>mocap_preprocessor_node</exec_depend>
+  <exec_depend>stability_monitor_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- PyPI-only dependencies (mujoco, dtaidistance, cma, rosbags) come from requirements.txt -->
 

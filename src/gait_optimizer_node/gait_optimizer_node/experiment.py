@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="evaluation processes")
     p.add_argument("--seed", type=int, default=0, help="restart r of every method uses seed + r")
     p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g")
+    p.add_argument("--verify-runs", type=int, default=20,
+                   help="fresh-noise runs that re-verify every final gait (default 20)")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
     p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
@@ -97,7 +99,7 @@ def run_experiment(args) -> pathlib.Path:
 
     for name, v, lo in (("--restarts", args.restarts, 1), ("--max-evaluations", args.max_evaluations, 1),
                         ("--max-iterations", args.max_iterations, 1), ("--repetitions", args.repetitions, 1),
-                        ("--workers", args.workers, 1)):
+                        ("--workers", args.workers, 1), ("--verify-runs", args.verify_runs, 1)):
         if v < lo:
             raise SystemExit(f"experiment: {name} must be >= {lo}, got {v}")
     out = pathlib.Path(args.out or f"out/experiment/{_dt.datetime.now():%Y%m%d_%H%M%S}")
@@ -122,11 +124,14 @@ def run_experiment(args) -> pathlib.Path:
                                      **problem.optimizer_params(method))
                 res = opt.optimize(evaluator, max_iterations=args.max_iterations,
                                    max_evaluations=args.max_evaluations)
-                final = evaluator.evaluate_full([res.alpha])[0]
+                # re-verified on fresh noise: a seed stream no optimisation run uses
+                evaluator.reset(seed * 7919 + 101 * (mi + 1) + 500_009)
+                final = evaluator.evaluate_full([res.alpha], repetitions=args.verify_runs)[0]
                 swing1 = float(np.mean(final.lateral_swing))
                 rows.append({"method": method, "restart": r, "seed": seed, "similarity": res.similarity,
                              "iterations": res.iterations, "evaluations": res.evaluations,
-                             "final_stable": final.stable, "lateral_swing_initial_m": swing0,
+                             "final_stable": final.stable, "final_falls": final.falls,
+                             "verify_runs": args.verify_runs, "lateral_swing_initial_m": swing0,
                              "lateral_swing_final_m": swing1,
                              "lateral_swing_change_pct": 100 * (swing1 - swing0) / swing0 if swing0 > 0 else math.nan,
                              **{f"alpha_{g}": a for g, a in zip(problem.group_names, res.alpha)}})
@@ -148,7 +153,7 @@ def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
         w.writerows(rows)
     by = {m: [r for r in rows if r["method"] == m] for m in args.methods}
     sims = {m: [r["similarity"] for r in rs] for m, rs in by.items()}
-    lines = ["| method | restarts | mean similarity | 95 % CI | mean evaluations | final gait stable | lateral swing change |",
+    lines = [f"| method | restarts | mean similarity | 95 % CI | mean evaluations | final gait stable ({args.verify_runs} fresh runs) | lateral swing change |",
              "|---|---|---|---|---|---|---|"]
     stats = {}
     for m, rs in by.items():
@@ -208,6 +213,9 @@ def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
         summary += [f"  p({k}) = {v:.4f}" for k, v in p.items()]
         summary += [f"  p(policy_gradient > hill_climbing) = {p_pg_hc:.4f} (the paper: PG not better than HC)",
                     f"  ordering holds: {holds}"]
+    if "cma_es" in sims:
+        summary += [f"  p(cma_es > hill_climbing) = {welch_greater(sims['cma_es'], sims['hill_climbing']):.4f}"
+                    if "hill_climbing" in sims else ""]
     best_swing = min(rows, key=lambda r: r["lateral_swing_change_pct"])
     summary += ["", f"largest lateral swing reduction: {best_swing['lateral_swing_change_pct']:+.2f} % "
                     f"({best_swing['method']}, restart {best_swing['restart']}); paper: up to -12.23 %"]

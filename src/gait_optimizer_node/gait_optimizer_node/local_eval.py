@@ -90,12 +90,13 @@ class LocalEvaluator:
         from dataclasses import replace
         return replace(self.initial_gait, positions=self.problem.gait(alpha), source="candidate")
 
-    def evaluate_full(self, alphas) -> list[Evaluation]:
+    def evaluate_full(self, alphas, repetitions: int | None = None) -> list[Evaluation]:
+        """Judge each alpha (G,) with ``repetitions`` runs (default: the evaluator's)."""
         from gait_optimizer_node.run import seed_of
+        reps = self.repetitions if repetitions is None else int(repetitions)
         jobs = []
         for a in alphas:
-            jobs.append((self.candidate_gait(a), self.repetitions,
-                         seed_of(self.seed, self.count, self.repetitions), self.threshold))
+            jobs.append((self.candidate_gait(a), reps, seed_of(self.seed, self.count, reps), self.threshold))
             self.count += 1
         if self._pool is not None:
             out = self._pool.map(_judge_in_process, jobs)

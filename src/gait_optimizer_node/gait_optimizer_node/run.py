@@ -130,6 +130,7 @@ class OptimizationRun:
         lines = [
             f"run:                 {self.run_name}",
             f"method:              {self.goal.method}",
+            f"balance, stabilizer: {self.goal.balance}, {self.goal.stabilizer}",
             f"parameters:          delta_alpha={self.goal.delta_alpha} D={self.goal.candidates} "
             f"eta={self.goal.step_size} max_iterations={self.goal.max_iterations} seed={self.goal.seed} "
             f"repetitions={self.goal.repetitions}",
@@ -142,6 +143,11 @@ class OptimizationRun:
             "alpha per joint group:",
         ] + [f"  {n:16s} {a:.3f}" for n, a in zip(res.joint_groups, res.alpha)]
         (bag_path / "summary.txt").write_text("\n".join(lines) + "\n")
+        # the executed trajectories as CSV (header time_s,<joints>, radians; the preprocess CLI's
+        # format), for `ros2 run gait_sim_node render --compare` and for other tools
+        from gait_sim_node.gait import write_trajectory_csv
+        for name, traj in (("initial_gait.csv", p.robot), ("optimized_gait.csv", optimized)):
+            write_trajectory_csv(bag_path / name, p.joint_names, p.times, traj)
 
 
 def _mean(values) -> float:

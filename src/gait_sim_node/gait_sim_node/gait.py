@@ -268,6 +268,16 @@ def cpg_gait(params: CPGParams = CPGParams(), n_cycles: int = 5, control_rate: f
                 source=f"cpg {dataclasses.asdict(params)}")
 
 
+def write_trajectory_csv(path: str | pathlib.Path, joint_names: Sequence[str], times: np.ndarray,
+                         positions: np.ndarray) -> None:
+    """Write a trajectory as CSV: header ``time_s,<joint names>``, one row per sample; times (T,) in
+    seconds, positions (T, J) in radians. The format of the ``preprocess`` CLI's output."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = np.column_stack([np.asarray(times, float), np.asarray(positions, float)])
+    np.savetxt(path, table, delimiter=",", fmt="%.9g", header="time_s," + ",".join(joint_names), comments="")
+
+
 # ----------------------------------------------------------------------------------------------
 # HOAP-2 CSV motion files
 # ----------------------------------------------------------------------------------------------

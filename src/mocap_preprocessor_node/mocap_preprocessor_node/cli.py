@@ -73,9 +73,8 @@ def write_output(path, reference) -> None:
         np.savez(path, joint_names=np.array(reference.joint_names), times=reference.times,
                  positions=reference.positions, n_cycles=reference.n_cycles)
         return
-    table = np.column_stack([reference.times, reference.positions])
-    np.savetxt(path, table, delimiter=",", fmt="%.9g",
-               header="time_s," + ",".join(reference.joint_names), comments="")
+    from gait_sim_node.gait import write_trajectory_csv
+    write_trajectory_csv(path, reference.joint_names, reference.times, reference.positions)
 
 
 def build_parser() -> argparse.ArgumentParser:
