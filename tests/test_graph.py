@@ -67,8 +67,13 @@ def test_hill_climbing_through_the_graph_records_and_replays(graph):
         assert topics.get(name, 0) > 0, f"{name} missing from the bag: {topics}"
     verdicts = deserialize(res.bag_path, "/stability_verdict")
     assert any(v.repetition == -1 for v in verdicts), "no trial verdict recorded"
-    for png in ("trajectories.png", "summary.txt"):
+    for png in ("trajectories.png", "summary.txt", "optimized_gait.csv", "initial_gait.csv"):
         assert (tmp_path / "bags" / "graph_test" / png).exists()
+    # a goal that names only the method gets the server's options: balance filter + ankle stabiliser,
+    # and the final gait is verified on 20 fresh-noise runs
+    text = (tmp_path / "bags" / "graph_test" / "summary.txt").read_text()
+    assert "balance, stabilizer: com, ankle" in text
+    assert "20 fresh-noise runs, 0 falls" in text
 
     # Replay: a subscriber receives the recorded verdicts again.
     received = []

@@ -11,6 +11,14 @@ from gait_interfaces.msg import OptimizationProgress
 from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
 from gait_optimizer_node.goals import resolve_goal
 from gait_optimizer_node.optimizers import OptimizationCancelled, make_optimizer
+from gait_optimizer_node.problem import Evaluation
+
+
+#: Fresh-noise runs that verify the final gait, in goals of the evaluation's size (our choice: a gait
+#: that passed five noisy runs once can still fall on new noise; 20 runs at 0 falls is the product's bar).
+VERIFY_RUNS = 20
+#: Accepted gaits tried, best first, until one passes the verification.
+VERIFY_CANDIDATES = 4
 
 
 def seed_of(goal_seed: int, evaluation_index: int, repetitions: int) -> int:
@@ -30,7 +38,7 @@ class OptimizationRun:
         self.workers = min(requested, node.worker_count) if requested > 0 else node.worker_count
 
     # stability of a batch of alpha vectors (G,) on the sim pool
-    def _evaluate_alphas(self, alphas, tag: str = "c"):
+    def _evaluate_alphas(self, alphas, tag: str = "c", seed_base: int | None = None):
         g = self.goal
         gaits, ids, seeds = [], [], []
         for a in alphas:
@@ -38,7 +46,7 @@ class OptimizationRun:
             self._eval_count += 1
             gaits.append(arrays_to_trajectory(self.problem.joint_names, self.problem.times, self.problem.gait(a)))
             ids.append(f"{self.run_name}/{tag}{k:05d}")
-            seeds.append(seed_of(g.seed, k, g.repetitions))
+            seeds.append(seed_of(g.seed if seed_base is None else seed_base, k, g.repetitions))
         from gait_optimizer_node.optimizer_node import Cancelled
         try:
             out = self.node.evaluate_gaits(gaits, ids, g.repetitions, seeds, self.goal_handle,
@@ -47,6 +55,43 @@ class OptimizationRun:
             raise OptimizationCancelled()
         self.evaluations.extend(out)
         return out
+
+    def _verify(self, alpha) -> Evaluation:
+        """``VERIFY_RUNS`` runs of ``alpha`` on fresh noise (a seed stream the search never uses),
+        spread over the workers as goals of ``repetitions`` runs; stable only if every run is."""
+        g = self.goal
+        n = max(1, -(-VERIFY_RUNS // g.repetitions))
+        parts = self._evaluate_alphas([alpha] * n, tag="verify", seed_base=g.seed + 7_777_777)
+        bad = [e for e in parts if not e.stable]
+        return Evaluation(stable=not bad, reason=bad[0].reason if bad else "",
+                          falls=sum(e.falls for e in parts),
+                          min_regularity=min(e.min_regularity for e in parts),
+                          lateral_swing=[s for e in parts for s in e.lateral_swing],
+                          forward_distance=[s for e in parts for s in e.forward_distance])
+
+    def _verified_best(self, best, similarity: float):
+        """(alpha, similarity, Evaluation, note): the best accepted gait that passes ``_verify``,
+        trying up to ``VERIFY_CANDIDATES`` accepted gaits from the best down."""
+        tried = []
+        accepted = [(r.similarity, r.alpha) for r in reversed(self.history) if r.accepted]
+        queue = [(similarity, np.asarray(best, float))] + [(s, np.asarray(a, float)) for s, a in accepted]
+        seen = set()
+        for s, a in queue:
+            key = tuple(np.round(a, 9))
+            if key in seen:
+                continue
+            seen.add(key)
+            ev = self._verify(a)
+            tried.append((s, ev))
+            if ev.stable or len(tried) >= VERIFY_CANDIDATES:
+                note = (f"verified on {len(ev.lateral_swing)} fresh runs" if ev.stable else
+                        f"no accepted gait passed {VERIFY_RUNS} fresh runs ({len(tried)} tried)")
+                if ev.stable and len(tried) > 1:
+                    note += (f"; {len(tried) - 1} better gait(s) failed verification "
+                             f"(similarity {tried[0][0]:.3f}: {tried[0][1].reason})")
+                return a, s, ev, note
+        zero = np.zeros_like(np.asarray(best, float))
+        return zero, 0.0, self._verify(zero), "only the initial gait remained"
 
     def _on_iteration(self, rec):
         self.history.append(rec)
@@ -93,19 +138,22 @@ class OptimizationRun:
         cancelled = bool(result.cancelled) or self.goal_handle.is_cancel_requested
 
         best = np.asarray(result.alpha, dtype=float)
-        final = None
+        similarity = float(result.similarity)
+        final, note = None, ""
         if not cancelled:
-            final = self._evaluate_alphas([best], tag="final")[0]
+            best, similarity, final, note = self._verified_best(best, similarity)
+            log.info(f"final gait: similarity {similarity:.4f}, {note}")
         optimized = self.problem.gait(best)
         res = OptimizeGait.Result(
-            similarity=float(result.similarity), alpha=[float(a) for a in best],
+            similarity=similarity, alpha=[float(a) for a in best],
             joint_groups=list(self.problem.group_names),
             optimized_gait=arrays_to_trajectory(self.problem.joint_names, self.problem.times, optimized),
             evaluations=int(self._eval_count), iterations=int(result.iterations), bag_path=str(bag_path),
             stable=bool(final.stable) if final is not None else bool(result.similarity == 0.0 and initial.stable),
             initial_lateral_swing=_mean(initial.lateral_swing),
             optimized_lateral_swing=_mean(final.lateral_swing) if final is not None else math.nan,
-            message=("cancelled: best stable gait so far" if cancelled else result.stop_reason))
+            message=("cancelled: best stable gait so far" if cancelled
+                     else f"{result.stop_reason}; final gait {note}"))
         self._write_report(bag_path, res, initial, final, optimized)
         if cancelled:
             self.goal_handle.canceled()
@@ -137,7 +185,9 @@ class OptimizationRun:
             f"similarity (Eq. 4):  {res.similarity:.4f}",
             f"iterations:          {res.iterations}",
             f"evaluations:         {res.evaluations}",
-            f"final gait stable:   {res.stable}" + (f" ({final.reason})" if final is not None and final.reason else ""),
+            f"final gait stable:   {res.stable}" + (f" ({len(final.lateral_swing)} fresh-noise runs, {final.falls} falls"
+                                                      f"{'; ' + final.reason if final.reason else ''})" if final is not None else ""),
+            f"final gait note:     {res.message}",
             f"lateral swing:       initial {swing0:.4f} m -> optimised {swing1:.4f} m ({change:+.1f} %)",
             f"stop:                {res.message}",
             "alpha per joint group:",

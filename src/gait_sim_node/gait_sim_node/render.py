@@ -45,7 +45,6 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
-import math  # noqa: E402
 import pathlib  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
@@ -397,3 +396,198 @@ def render_gait(gait_source: str = "cpg", cycles: int = 3, out_dir=DEFAULT_OUT, 
         h2, w2 = frames[0].shape[0] // 2 * 2, frames[0].shape[1] // 2 * 2
         imageio.mimsave(result.mp4, [f[:h2, :w2] for f in frames], fps=runner.control_rate / every)
     return result
+
+
+# ----------------------------------------------------------------------------------------------
+# Two gaits side by side (the paper's Fig. 7)
+# ----------------------------------------------------------------------------------------------
+
+class RenderWarning(UserWarning):
+    """Something optional was skipped (e.g. the MP4 without imageio[ffmpeg]); the CLI prints it."""
+
+
+def _cells(clip: _Clip, k: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Labelled (front, side) views, each (H, W, 3) uint8, of ``clip`` at frame ``k`` of the
+    shared timeline. Past its end a clip holds its last frame (labelled FELL if it fell there)."""
+    i = min(k, len(clip) - 1)
+    fell_here = bool(clip.outcome.fell) and k >= len(clip) - 1
+    status = "FELL" if fell_here else PHASE_NAMES.get(clip.phases[i], "")
+    t = clip.times[i]
+    return (_label(clip.front[i], f"{name} front  t={t:.1f} s  {status}"),
+            _label(clip.side[i], f"{name} side  t={t:.1f} s  {status}"))
+
+
+def _grid(clips: Sequence[_Clip], names: Sequence[str], k: int) -> np.ndarray:
+    """(2H, 2W, 3) uint8 frame ``k``: one row (front | side) per clip."""
+    return np.concatenate([np.concatenate(_cells(c, k, n), axis=1) for c, n in zip(clips, names)], axis=0)
+
+
+def _write_comparison_mp4(path: pathlib.Path, frames: Iterator[np.ndarray], fps: float) -> bool:
+    """Write (H, W, 3) uint8 frames (even H and W) as MP4 at ``fps`` [frames per second].
+    Returns False, after a ``RenderWarning``, if imageio[ffmpeg] is not installed."""
+    try:
+        import imageio.v2 as imageio
+        writer = imageio.get_writer(path, fps=fps)
+    except (ImportError, ValueError, RuntimeError, OSError) as exc:
+        # ImportError: no imageio; the others: imageio without its ffmpeg plugin/binary
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        warnings.warn(f"compare.mp4 skipped: MP4 needs imageio and imageio-ffmpeg "
+                      f"(pip install imageio[ffmpeg]): {why}", RenderWarning, stacklevel=3)
+        return False
+    with writer:
+        for f in frames:
+            writer.append_data(f)
+    return True
+
+
+def render_comparison(initial_source: str = "cpg", optimised_source: Optional[str] = None,
+                      out_dir=DEFAULT_OUT, cycles: int = 3, width: int = 400, height: int = 300,
+                      fps: float = 20.0, snapshots: int = 4, seed: int = 0, noise: float = 0.0,
+                      stabilizer: str = "none", labels: Sequence[str] = ("initial", "optimised"),
+                      shadows: bool = False, mp4: bool = False, n_cycles: int = 5) -> ComparisonResult:
+    """Render the initial and the optimised gait next to each other (the paper's Fig. 7).
+
+    initial_source / optimised_source: ``load_gait`` sources (``'cpg'``, gait CSV, motion file;
+    gait CSVs hold ``n_cycles`` cycles). Each gait, repeated to ``cycles`` cycles, is the candidate
+    of one trial run of a ``TrialRunner`` whose initial gait is ``cpg_gait()``; both runs use the
+    same ``seed``, run-noise scale ``noise`` and ``stabilizer`` (``trial.STABILIZERS``).
+    width/height: pixels per view (a grid frame is 2*width x 2*height); fps: frames per simulated
+    second; snapshots: number of stills; labels: row names (initial, optimised).
+    Writes the ``compare*`` files of the module docstring into ``out_dir``; returns their paths.
+    """
+    from PIL import Image
+
+    from gait_sim_node import gait as gait_mod
+    from gait_sim_node import trial as trial_mod
+
+    _check_options(cycles, fps, width, height)
+    if not optimised_source:
+        raise ValueError("render_comparison needs the optimised gait (--compare CSV)")
+    labels = tuple(str(x) for x in labels)
+    if len(labels) != 2:
+        raise ValueError(f"labels must be two names (initial, optimised), got {labels!r}")
+    stab = trial_mod.stabilizer_config(stabilizer)
+    noise_cfg = trial_mod.scaled_noise(noise)
+    # load and check both gaits before simulating either: a bad CSV fails in a second, not after
+    # the first trial has been filmed
+    gaits = [load_gait(initial_source, n_cycles=n_cycles, what="--gait"),
+             load_gait(optimised_source, n_cycles=n_cycles, what="--compare")]
+    model = _render_model(width, height, shadows)
+    runner = trial_mod.TrialRunner(model=model, initial_gait=gait_mod.cpg_gait(), noise=noise_cfg,
+                                   stabilizer=stab)
+    candidates = [g.repeat(cycles) for g in gaits]
+    for name, src, cand in zip(labels, (initial_source, optimised_source), candidates):
+        try:
+            trial_mod.validate_gait(model, cand, runner.control_rate)
+        except ValueError as exc:
+            raise ValueError(f"{name} gait {src!r}: {exc}") from None
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    clips = [_film(runner, cand, width, height, fps, seed, shadows) for cand in candidates]
+    n_frames = max(len(c) for c in clips)
+    period = clips[0].every / runner.control_rate       # the same runner and fps: equal for both
+    outcomes = tuple(c.outcome for c in clips)
+    fell = [(n, o) for n, o in zip(labels, outcomes) if o.fell]
+    result = ComparisonResult(gif=out / "compare.gif", frames=n_frames, fell=bool(fell),
+                              fall_reason="; ".join(f"{n}: {o.fall_reason}" for n, o in fell),
+                              labels=labels, outcomes=outcomes)
+    # grid frames are composed on the fly: holding them all would double the memory of the clips
+    _save_gif(result.gif, (_grid(clips, labels, k) for k in range(n_frames)), period)
+
+    # stills over the candidate phase; it starts at the same time in both runs (same initial gait
+    # and schedule) but may be longer in one of them, so take the frames where either is in it
+    in_gait = [k for k in range(n_frames)
+               if any(k < len(c) and c.phases[k] == trial_mod.PHASE_CANDIDATE for c in clips)]
+    picks = _even_picks(in_gait or list(range(n_frames)), snapshots)
+    strip_rows: list = [[] for _ in clips]
+    for j, k in enumerate(picks):
+        cells = [_cells(c, k, n) for c, n in zip(clips, labels)]
+        grid = np.concatenate([np.concatenate(fs, axis=1) for fs in cells], axis=0)
+        p = out / f"compare_snapshot_{j}.png"
+        Image.fromarray(grid).save(p)
+        result.snapshots.append(p)
+        for row, (_, side) in zip(strip_rows, cells):
+            row.append(side)
+    result.filmstrip = out / "compare_filmstrip_side.png"
+    strip = np.concatenate([np.concatenate(row, axis=1) for row in strip_rows], axis=0)
+    Image.fromarray(strip).save(result.filmstrip)
+
+    if mp4:
+        p = out / "compare.mp4"
+        # 2H x 2W is always even, as yuv420p needs
+        if _write_comparison_mp4(p, (_grid(clips, labels, k) for k in range(n_frames)),
+                                 fps=runner.control_rate / clips[0].every):
+            result.mp4 = p
+    return result
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+# ----------------------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    from gait_sim_node.trial import STABILIZERS
+    p = argparse.ArgumentParser(prog="render", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--gait", default="cpg",
+                   help="'cpg' (default), a gait CSV (time_s,<joints>) or a HOAP-2 CSV motion file; "
+                        "with --compare: the initial gait")
+    p.add_argument("--compare", default=None, metavar="CSV",
+                   help="optimised gait: render it next to --gait (compare.gif, compare_*.png)")
+    p.add_argument("--n-cycles", type=int, default=5,
+                   help="gait cycles in a gait CSV given to --gait/--compare (default 5)")
+    p.add_argument("--stabilizer", choices=STABILIZERS, default="none",
+                   help="trial stabiliser (default none: open loop, as in the paper)")
+    p.add_argument("--cycles", type=int, default=3, help="gait cycles to walk (default 3)")
+    p.add_argument("--out", default=str(DEFAULT_OUT), help="output directory (default ./out/render)")
+    p.add_argument("--width", type=int, default=400, help="pixels per view (default 400)")
+    p.add_argument("--height", type=int, default=300, help="pixels (default 300)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per simulated second (default 20)")
+    p.add_argument("--snapshots", type=int, default=4, help="number of PNG stills (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--noise", type=float, default=0.0, help="run-noise scale (default 0: deterministic)")
+    p.add_argument("--shadows", action="store_true", help="shadows and floor reflection (slow on OSMesa)")
+    p.add_argument("--mp4", action="store_true",
+                   help="also write walk.mp4 / compare.mp4 (needs imageio[ffmpeg])")
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    try:
+        from rclpy.utilities import remove_ros_args
+        argv = remove_ros_args(list(sys.argv if argv is None else ["render", *argv]))[1:]
+    except ImportError:   # usable without ROS too
+        argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RenderWarning)
+            if args.compare is not None:
+                res = render_comparison(args.gait, args.compare, out_dir=args.out, cycles=args.cycles,
+                                        width=args.width, height=args.height, fps=args.fps,
+                                        snapshots=args.snapshots, seed=args.seed, noise=args.noise,
+                                        stabilizer=args.stabilizer, shadows=args.shadows, mp4=args.mp4,
+                                        n_cycles=args.n_cycles)
+            else:
+                res = render_gait(args.gait, cycles=args.cycles, out_dir=args.out, width=args.width,
+                                  height=args.height, fps=args.fps, n_snapshots=args.snapshots,
+                                  seed=args.seed, noise=args.noise, shadows=args.shadows, mp4=args.mp4,
+                                  stabilizer=args.stabilizer, n_cycles=args.n_cycles)
+    except (ValueError, RuntimeError, OSError) as exc:
+        print(f"render: {exc}", file=sys.stderr)
+        return 2
+    for w in caught:
+        if issubclass(w.category, RenderWarning):
+            print(f"render: warning: {w.message}", file=sys.stderr)
+        else:   # not ours: as Python would have shown it
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    if res.fell:
+        print(f"render: note: the robot fell ({res.fall_reason}); the pictures show it", file=sys.stderr)
+    for path in res.paths():
+        print(pathlib.Path(path).resolve())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
