@@ -49,9 +49,15 @@ import pathlib  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
-from typing import Iterator, Optional, Sequence  # noqa: E402
+from typing import TYPE_CHECKING, Iterable, Iterator, Optional, Sequence  # noqa: E402
 
 import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:   # imported lazily at run time: ``--help`` should not load MuJoCo
+    import mujoco
+
+    from gait_sim_node.gait import Gait
+    from gait_sim_node.trial import RunOutcome, TrialRunner
 
 DEFAULT_OUT = pathlib.Path("out") / "render"
 PHASE_NAMES = {0: "standing", 1: "blend in", 2: "gait", 3: "blend out"}
@@ -144,7 +150,7 @@ def _read_csv_table(path: pathlib.Path) -> tuple[list[str], np.ndarray]:
     return names, table
 
 
-def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5):
+def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5) -> "Gait":
     """A ``gait.Gait`` from a gait CSV: header ``time_s,<joint names>`` (a subset of
     ``model.ALL_JOINTS``), one row per control sample, angles in radians, times in seconds
     stepping by 1/``control_rate`` [Hz] (any start; the gait's times start at 0).
@@ -158,7 +164,7 @@ def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5):
     from gait_sim_node.model import ALL_JOINTS, WALKING_JOINTS
 
     path = pathlib.Path(path)
-    if not (isinstance(n_cycles, int) and n_cycles >= 1):
+    if not (isinstance(n_cycles, (int, np.integer)) and n_cycles >= 1):
         raise ValueError(f"n_cycles must be an integer >= 1, got {n_cycles!r}")
     names, table = _read_csv_table(path)
     t, q = table[:, 0], table[:, 1:]
@@ -179,11 +185,12 @@ def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5):
     for k, n in enumerate(names):
         positions[:, out_names.index(n)] = q[:, k]
     return gait_mod.Gait(joint_names=out_names, times=np.arange(T) * dt, positions=positions,
-                         cycle_period=T * dt / n_cycles, n_cycles=n_cycles, standing=standing,
+                         cycle_period=T * dt / n_cycles, n_cycles=int(n_cycles), standing=standing,
                          source=f"csv {path.name}")
 
 
-def load_gait(source: str, control_rate: float = 100.0, n_cycles: int = 5, what: str = "--gait"):
+def load_gait(source: str, control_rate: float = 100.0, n_cycles: int = 5,
+              what: str = "--gait") -> "Gait":
     """A gait: ``'cpg'`` (default CPG, five cycles), a gait CSV (first header field ``time_s``,
     ``n_cycles`` cycles; see ``load_trajectory_csv``) or a HOAP-2 CSV motion file.
     ``what`` names the option in the error raised for a missing file (ValueError)."""
@@ -192,8 +199,9 @@ def load_gait(source: str, control_rate: float = 100.0, n_cycles: int = 5, what:
         return gait_mod.cpg_gait(n_cycles=5, control_rate=control_rate)
     path = pathlib.Path(source).expanduser()
     if not path.is_file():
+        why = "is not a file" if path.exists() else "does not exist"
         raise ValueError(f"{what} must be 'cpg', a gait CSV ({CSV_TIME_FIELD},<joints>) or a HOAP-2 "
-                         f"motion file; {source!r} does not exist")
+                         f"motion file; {source!r} {why}")
     if is_trajectory_csv(path):
         return load_trajectory_csv(path, control_rate=control_rate, n_cycles=n_cycles)
     return gait_mod.load_motion_file(path, control_rate=control_rate)
@@ -242,7 +250,7 @@ def _check_options(cycles: int, fps: float, width: int, height: int) -> None:
         raise ValueError("--width/--height must be >= 16 pixels")
 
 
-def _render_model(width: int, height: int, shadows: bool):
+def _render_model(width: int, height: int, shadows: bool) -> "mujoco.MjModel":
     """The scene model set up for offscreen views of width x height pixels."""
     from gait_sim_node import model as model_mod
     model = model_mod.load_model()
@@ -268,13 +276,14 @@ class _Clip:
     phases: list
     times: list
     every: int
-    outcome: object
+    outcome: "Optional[RunOutcome]"
 
     def __len__(self) -> int:
         return len(self.front)
 
 
-def _film(runner, candidate, width: int, height: int, fps: float, seed: int, shadows: bool) -> _Clip:
+def _film(runner: "TrialRunner", candidate: "Gait", width: int, height: int, fps: float, seed: int,
+          shadows: bool) -> _Clip:
     """Run ``candidate`` once on ``runner`` (seeded by ``seed``) and grab the front and side views
     at ``fps`` frames per simulated second, width x height pixels each. Raises RuntimeError if no
     frame was grabbed."""
@@ -312,7 +321,7 @@ def _film(runner, candidate, width: int, height: int, fps: float, seed: int, sha
     return clip
 
 
-def _save_gif(path: pathlib.Path, frames, frame_period: float) -> None:
+def _save_gif(path: pathlib.Path, frames: Iterable[np.ndarray], frame_period: float) -> None:
     """Write (H, W, 3) uint8 frames (any iterable) as a looping GIF, ``frame_period`` [s] apart."""
     from PIL import Image
     # 128 colours without dithering: the flat rendered surfaces compress ~3x better than with
