@@ -18,6 +18,9 @@ PAPER_DEFAULTS = {
     "cma_es": (0.1, 8, None),  # our choice: sigma0 = delta_alpha, population D = 8
 }
 DEFAULT_MAX_ITERATIONS = 40
+#: Method-specific iteration budgets where the default differs: hill climbing with the balance
+#: filter reaches its plateau in ~25 iterations, and 30 keeps the main job within 10 minutes.
+MAX_ITERATIONS_BY_METHOD = {"hill_climbing": 30}
 #: Blend modes (``problem.BALANCE_MODES``) and the default of a goal that leaves ``balance`` empty:
 #: the balance filter, our best option (measurements in the gait_optimizer_node README).
 DEFAULT_BALANCE = "com"
@@ -69,7 +72,7 @@ def resolve_goal(goal) -> ResolvedGoal:
     step_size = step_size or (d_eta or 0.0)
     if method == "policy_gradient" and not (0 < step_size <= 1):
         raise GoalError(f"step_size (eta) must be in (0, 1], got {step_size}")
-    max_iterations = int(goal.max_iterations) or DEFAULT_MAX_ITERATIONS
+    max_iterations = int(goal.max_iterations) or MAX_ITERATIONS_BY_METHOD.get(method, DEFAULT_MAX_ITERATIONS)
     if max_iterations < 1:
         raise GoalError(f"max_iterations must be >= 1, got {goal.max_iterations}")
     threshold = float(goal.convergence_threshold)

@@ -18,7 +18,7 @@ from gait_optimizer_node.problem import Evaluation
 #: that passed five noisy runs once can still fall on new noise; 20 runs at 0 falls is the product's bar).
 VERIFY_RUNS = 20
 #: Accepted gaits tried, best first, until one passes the verification.
-VERIFY_CANDIDATES = 4
+VERIFY_CANDIDATES = 8
 
 
 def seed_of(goal_seed: int, evaluation_index: int, repetitions: int) -> int:
@@ -72,7 +72,7 @@ class OptimizationRun:
     def _verified_best(self, best, similarity: float):
         """(alpha, similarity, Evaluation, note): the best accepted gait that passes ``_verify``,
         trying up to ``VERIFY_CANDIDATES`` accepted gaits from the best down."""
-        tried = []
+        tried = []     # (similarity, alpha, Evaluation)
         accepted = [(r.similarity, r.alpha) for r in reversed(self.history) if r.accepted]
         queue = [(similarity, np.asarray(best, float))] + [(s, np.asarray(a, float)) for s, a in accepted]
         seen = set()
@@ -82,16 +82,18 @@ class OptimizationRun:
                 continue
             seen.add(key)
             ev = self._verify(a)
-            tried.append((s, ev))
-            if ev.stable or len(tried) >= VERIFY_CANDIDATES:
-                note = (f"verified on {len(ev.lateral_swing)} fresh runs" if ev.stable else
-                        f"no accepted gait passed {VERIFY_RUNS} fresh runs ({len(tried)} tried)")
-                if ev.stable and len(tried) > 1:
+            tried.append((s, a, ev))
+            if ev.stable:
+                note = f"verified on {len(ev.lateral_swing)} fresh runs"
+                if len(tried) > 1:
                     note += (f"; {len(tried) - 1} better gait(s) failed verification "
-                             f"(similarity {tried[0][0]:.3f}: {tried[0][1].reason})")
+                             f"(similarity {tried[0][0]:.3f}: {tried[0][2].reason})")
                 return a, s, ev, note
-        zero = np.zeros_like(np.asarray(best, float))
-        return zero, 0.0, self._verify(zero), "only the initial gait remained"
+            if len(tried) >= VERIFY_CANDIDATES:
+                break
+        # none passed: report the best gait found, marked unstable, with what its runs showed
+        s, a, ev = tried[0]
+        return a, s, ev, f"no accepted gait passed {VERIFY_RUNS} fresh runs ({len(tried)} tried)"
 
     def _on_iteration(self, rec):
         self.history.append(rec)

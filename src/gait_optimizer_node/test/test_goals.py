@@ -43,6 +43,11 @@ def test_bad_goals_name_the_problem(fields, word):
 
 
 def test_balance_defaults_to_the_filter_and_the_paper_path_stays_selectable():
-    assert resolve_goal(goal()).balance == "com"
+    g = resolve_goal(goal())
+    assert (g.balance, g.stabilizer, g.max_iterations) == ("com", "ankle", 30)
+    assert resolve_goal(goal(method="policy_gradient")).max_iterations == 40
+    assert resolve_goal(goal(stabilizer="none")).stabilizer == "none"
+    with pytest.raises(GoalError, match="unknown stabilizer 'hip'"):
+        resolve_goal(goal(stabilizer="hip"))
     assert resolve_goal(goal(balance="none")).balance == "none"
     assert resolve_goal(goal(balance=" com ")).balance == "com"
