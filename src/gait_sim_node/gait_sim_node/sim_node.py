@@ -2,7 +2,7 @@
 
 Namespace it to make a pool of workers (``--ros-args -r __ns:=/sim1``); every name below except
 ``/robot_gait`` is relative, so worker ``/sim1`` serves ``/sim1/execute_gait`` and publishes
-``/sim1/joint_states`` and ``/sim1/foot_pressure``. Several ``SimNode`` objects may live in one
+``/sim1/foot_pressure_series``, ``/sim1/joint_states`` and ``/sim1/foot_pressure``. Several ``SimNode`` objects may live in one
 process (each owns its own ``MjModel``/``MjData``/``TrialRunner``; there is no module state).
 
 Interface
@@ -20,22 +20,27 @@ Interface
     own sequence (``SeedSequence([seed, n])`` for the node's n-th run; deterministic per node).
     Feedback after every run; cancellable between runs and within a run (the runner polls every
     10 control samples). Trials of one node run one at a time (later goals wait in turn).
+``foot_pressure_series`` (gait_interfaces/FootPressureSeries, RELIABLE, VOLATILE, KEEP_LAST 100)
+    One message per COMPLETED run k, published as soon as the run ends (before its feedback),
+    from the trial runner's RunOutcome: ``trial_id``, ``repetition = k``, ``runs_in_trial`` =
+    the trial's repetitions, ``last_in_trial = (k == repetitions - 1)``, ``run_start`` (node sim
+    time [s]), and per executed candidate sample ``stamps`` [s since run_start], ``phase``
+    (all PHASE_CANDIDATE) and the four sole forces [N]; ``fell``, ``fall_time`` [s since
+    run_start], ``fall_reason``, ``n_cycles``. Header stamp = sim time of the run's last sample.
+    A trial that ends early (cancel, error, shutdown) is closed by one message with
+    ``repetition = -1``, ``last_in_trial = true``, ``runs_in_trial`` = runs completed, no
+    samples. A run interrupted by a cancel has no outcome and no series. The stability monitor
+    judges from this topic only. Why this QoS: see ``FOOT_PRESSURE_SERIES_QOS``.
 ``joint_states`` (sensor_msgs/JointState, sensor-data QoS) — only while a trial runs
     All 25 HOAP-2 joints (``model.ALL_JOINTS`` order), position [rad], velocity [rad/s],
-    effort = actuator force [N·m]; stamp = the node's simulated time [s].
-``foot_pressure`` (gait_interfaces/FootPressure) — only while a trial runs
-    Published RELIABLE, KEEP_LAST depth 2000: the stability verdicts depend on every sample,
-    and a reliable writer still serves best-effort (sensor-data) subscribers, so either kind of
-    subscriber works. Per published control sample: ``trial_id``, ``repetition`` (= k),
-    ``phase`` (the runner's phase), the four sole forces [N] (LF, LB, RF, RB).
-    Boundaries (FootPressure.msg semantics):
-      * after every COMPLETED run k, one extra sample with ``run_end = true``, ``fell`` = that
-        run fell, ``repetition = k``, carrying the run's last control sample (phase, forces,
-        stamp) — so it is the last sample of run k;
-      * after the last run, one sample with ``phase = PHASE_IDLE``, ``run_end = true``,
-        ``repetition`` = number of runs executed: it closes the trial.
-      A run interrupted by a cancel (or node shutdown) has no outcome: it gets no ``run_end``
-      and is not counted in the closing sample's ``repetition``; the trial is still closed.
+    effort = actuator force [N·m]; stamp = the node's simulated time [s]. Every k-th control
+    sample, k from ``joint_states_rate`` (0 = ``publish_rate``).
+``foot_pressure`` (gait_interfaces/FootPressure, sensor-data QoS) — only while a trial runs
+    For live viewers and bags; no verdict depends on it. Every k-th control sample, k =
+    round(100 Hz / ``publish_rate``) (default 25 Hz; 0 = not published): ``trial_id``,
+    ``repetition`` (= k), ``phase`` (the runner's phase), the four sole forces [N] (LF, LB, RF,
+    RB). ``run_end`` / ``fell`` are no longer set (always false): run and trial boundaries are
+    in the series.
 ``/robot_gait`` (trajectory_msgs/JointTrajectory, ABSOLUTE name, transient-local, reliable,
     depth 1) — published once at start-up: the initial gait's five cycles over the 21 walking
     joints, one point per control sample, ``time_from_start`` from 0. Every worker publishes the
@@ -49,7 +54,8 @@ would fight over it).
 Parameters (see ``_declare_parameters``; read-only ones are fixed at start-up, the others may be
 changed at run time and take effect at the next trial; bad values are rejected with a reason):
 ``model``, ``initial_gait``, ``cpg.<field>`` (one per ``gait.CPGParams`` field), ``noise``,
-``seed``, ``publish_rate``, ``joint_states_rate`` (our addition, 0 = publish_rate),
+``seed``, ``publish_rate`` (per-sample streams, default 25 Hz, 0 = off), ``joint_states_rate``
+(our addition, 0 = publish_rate),
 ``real_time_factor``, ``repetitions_default``.
 
 Threading: the action's execute callback blocks while it simulates, so spin the node with a
@@ -81,7 +87,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gait_interfaces.action import ExecuteGait
-from gait_interfaces.msg import FootPressure
+from gait_interfaces.msg import FootPressure, FootPressureSeries
 
 from . import gait as gait_mod
 from . import model as model_mod
@@ -95,10 +101,22 @@ INITIAL_CYCLES = 5
 #: Upper bound on a goal's repetitions (guards against a typo keeping a worker busy for hours).
 MAX_REPETITIONS = 1000
 
-#: /foot_pressure: reliable so no verdict-relevant sample is dropped by the writer; depth 2000
-#: holds more than one run (~1500 samples at 100 Hz) should a reader fall behind.
-FOOT_PRESSURE_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE,
-                               history=HistoryPolicy.KEEP_LAST)
+#: /foot_pressure and /joint_states: sensor data (best effort, keep last 5). The streams are for
+#: live viewers and bags only; no verdict depends on a sample arriving, and a best-effort writer
+#: never holds the simulation up for a slow reader.
+FOOT_PRESSURE_QOS = qos_profile_sensor_data
+JOINT_STATES_QOS = qos_profile_sensor_data
+#: foot_pressure_series: RELIABLE, because each run's series is the only copy of the data its
+#: verdict is computed from; KEEP_LAST 100 (one message per run of ~10-20 s simulated time, so
+#: a reader may lag ~20 five-run trials behind before anything is lost; ~25 KB each). VOLATILE,
+#: not transient-local: a monitor that starts or restarts late would otherwise be handed old
+#: runs and publish verdicts again for trials already decided (the optimizer has counted them).
+SERIES_DEPTH = 100
+FOOT_PRESSURE_SERIES_QOS = QoSProfile(depth=SERIES_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.VOLATILE,
+                                      history=HistoryPolicy.KEEP_LAST)
+#: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
+DEFAULT_PUBLISH_RATE_HZ = 25.0
 #: /robot_gait: latched for late subscribers.
 ROBOT_GAIT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -172,9 +190,9 @@ def validate_parameter(name: str, value) -> Optional[str]:
         if not (isinstance(value, int) and 0 <= value < 2 ** 63):
             return f"seed must be an integer >= 0, got {value!r}"
     elif name == "publish_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 < value <= CONTROL_RATE_HZ):
-            return (f"publish_rate must be in (0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(the control rate), got {value!r}")
+        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
+            return (f"publish_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
+                    f"(the control rate; 0 = no per-sample streams), got {value!r}")
     elif name == "joint_states_rate":
         if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
             return (f"joint_states_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
@@ -208,259 +226,153 @@ def validate_parameter(name: str, value) -> Optional[str]:
     return None
 
 
+def stream_every(rate_hz: float) -> int:
+    """Publish every k-th control sample for a stream at ``rate_hz`` [Hz sim time]; 0 = off."""
+    if rate_hz <= 0.0:
+        return 0
+    return max(1, int(round(CONTROL_RATE_HZ / rate_hz)))
+
+
+def _stamp_s(stamp) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def _run_seed(base: int, n: int) -> int:
     """Seed (uint32) of a node's n-th run in its own sequence: decorrelated over n and base."""
     return int(np.random.SeedSequence([int(base), int(n)]).generate_state(1)[0])
+
+
+def outcome_to_series(out: trial_mod.RunOutcome, trial_id: str, repetition: int, runs_in_trial: int,
+                      last_in_trial: bool, run_start: float, candidate_offset: float) -> FootPressureSeries:
+    """The FootPressureSeries of one completed run (FootPressureSeries.msg).
+
+    Args:
+        out: the run's outcome; ``out.pressures`` (N, 4) [N] over exactly the executed
+            candidate samples, ``out.pressure_times`` (N,) [s since the candidate start].
+        run_start: the node's simulated time [s] at the run's start.
+        candidate_offset: s from the run start to the first candidate sample (its stamp on
+            /foot_pressure is run_start + candidate_offset).
+    Returns:
+        The message; header stamp = run_start + the run's simulated duration [s].
+    """
+    p = np.asarray(out.pressures, dtype=float).reshape(-1, 4)
+    n = p.shape[0]
+    duration = float(out.torso_times[-1]) if len(out.torso_times) else 0.0
+    msg = FootPressureSeries(trial_id=trial_id, repetition=int(repetition), runs_in_trial=int(runs_in_trial),
+                             last_in_trial=bool(last_in_trial), fell=bool(out.fell),
+                             fall_time=float(out.fall_time), fall_reason=str(out.fall_reason),
+                             n_cycles=int(out.n_cycles))
+    _set_stamp(msg.header.stamp, run_start + duration)
+    _set_stamp(msg.run_start, run_start)
+    # array.array from raw bytes: no per-element conversion or checks in the message setters
+    msg.stamps = array.array("d", (candidate_offset + np.asarray(out.pressure_times, dtype=float)).tobytes())
+    msg.phase = array.array("B", bytes([FootPressureSeries.PHASE_CANDIDATE]) * n)
+    cols = np.ascontiguousarray(p.T)
+    msg.left_front, msg.left_back, msg.right_front, msg.right_back = (
+        array.array("d", cols[k].tobytes()) for k in range(4))
+    return msg
+
+
+def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> FootPressureSeries:
+    """The message that closes a trial which ended early (cancel, error, shutdown): no samples,
+    ``repetition = -1``, ``runs_in_trial`` = runs completed; ``stamp`` [s] sim time."""
+    msg = FootPressureSeries(trial_id=trial_id, repetition=-1, runs_in_trial=int(runs_completed),
+                             last_in_trial=True, fall_time=math.nan)
+    _set_stamp(msg.header.stamp, stamp)
+    _set_stamp(msg.run_start, stamp)
+    return msg
+
+
+def _set_stamp(stamp, t: float) -> None:
+    """Write ``t`` [s, >= 0] into a builtin_interfaces/Time."""
+    ns = int(round(t * 1e9))
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
 
 
 # ------------------------------------------------------------------------------------------
 # the node
 # ------------------------------------------------------------------------------------------
 
-class _CdrTemplate:
-    """A message serialized once (CDR bytes) with writable numpy views on chosen fields, so a
-    per-sample publish is: write a few numbers into the buffer, ``publish(bytes(buffer))``.
+class _StreamPublisher:
+    """The per-sample streams of one trial, for viewers and bags: every ``every_js``-th control
+    sample on ``joint_states`` and every ``every_fp``-th on ``foot_pressure`` (0 = off), and
+    the real-time pacing. No verdict depends on them (the monitor reads the series).
 
-    ``fields`` maps a name to (sentinel values (n,), numpy dtype) already set in ``msg``: the
-    sentinel bytes are searched in the serialization to find each field's offset. The template
-    verifies itself by deserializing a patched copy; ``ValueError`` if the layout is not as
-    expected (the caller then publishes message objects instead).
+    Message objects are reused: the JointState's three arrays are the message's own
+    ``array.array`` buffers, written through numpy views, so a publish converts nothing.
     """
 
-    def __init__(self, msg, fields: dict):
-        from rclpy.serialization import serialize_message
-        self.msg_type = type(msg)
-        self.buf = bytearray(serialize_message(msg))
-        self.views = {}
-        self.offsets = {}
-        for name, (values, dtype) in fields.items():
-            raw = np.asarray(values, dtype=dtype).tobytes()
-            off = self.buf.find(raw)
-            if off < 0 or self.buf.find(raw, off + 1) >= 0:
-                raise ValueError(f"cannot locate field {name} in the serialized message")
-            self.offsets[name] = off
-            self.views[name] = np.frombuffer(self.buf, dtype=dtype, count=len(values), offset=off)
-
-    def stamp_view(self) -> np.ndarray:
-        """(2,) uint32 view on [sec, nanosec] (adjacent in CDR; sec >= 0 for sim time)."""
-        off = self.offsets["sec"]
-        if self.offsets["nanosec"] != off + 4:
-            raise ValueError("stamp fields are not adjacent")
-        return np.frombuffer(self.buf, dtype="<u4", count=2, offset=off)
-
-    def payload(self) -> bytes:
-        return bytes(self.buf)
-
-    def decode(self):
-        from rclpy.serialization import deserialize_message
-        return deserialize_message(self.payload(), self.msg_type)
-
-
-def _sentinels(n: int, k: int) -> np.ndarray:
-    """n distinct float64 sentinel values (k-th family), unlikely to occur in a message."""
-    return 1.0e200 * (k + 1) + 1.0e185 * np.arange(1, n + 1)
-
-
-class _Publisher:
-    """Per-sample publishing of one trial, built to cost the simulation as little as possible.
-
-    The per-sample JointState and FootPressure are serialized ONCE into CDR templates (the
-    FootPressure per trial, as its trial_id fixes the layout); a sample only writes the stamp,
-    the 3 x 25 joint values, phase and forces into the bytes and publishes them raw — no message
-    object conversion (~80 us per publish otherwise). If the template cannot be verified on this
-    RMW, message objects with reused array buffers are published instead.
-    """
-
-    def __init__(self, node: "SimNode", joint_names):
+    def __init__(self, node: "SimNode", joint_names) -> None:
         self.node = node
-        self.names = list(joint_names)
-        n = len(self.names)
-        self.js_tpl = None
-        try:
-            self.js_tpl = self._joint_state_template(n)
-        except (ValueError, AssertionError) as exc:
-            node.get_logger().warn(f"publishing JointState objects (no CDR template: {exc})")
-        # fallback / marker messages
+        n = len(joint_names)
         self.js = JointState()
-        self.js.name = list(self.names)
+        self.js.name = list(joint_names)
         self.js.position, self.js.velocity, self.js.effort = (array.array("d", bytes(8 * n)) for _ in range(3))
-        # the setters may copy (they do when field checks are off): take the message's own buffers
+        # the setters may copy: take the message's own buffers
         self._pos_np = np.frombuffer(self.js.position, dtype=float)
         self._vel_np = np.frombuffer(self.js.velocity, dtype=float)
         self._eff_np = np.frombuffer(self.js.effort, dtype=float)
         self.fp = FootPressure()
-        self.fp_tpl = None
-        self._fp_views = None
-        self._js_views = None
-        if self.js_tpl is not None:
-            v = self.js_tpl.views
-            self._js_views = (self.js_tpl.stamp_view(), v["position"], v["velocity"], v["effort"])
-        self._js_publish = node._js_pub.publish
-        self._fp_publish = node._fp_pub.publish
-        # per trial / per run state
-        self.every = 1
-        self.every_js = 1
-        self.trial_id = ""
-        self.repetition = 0
-        self.base_time = 0.0          # node sim clock [s] at the start of the current run
-        self.last = None              # last Sample of the current run (for the run_end marker)
-        self.count = 0                # samples seen in the current run
+        self.every_fp = 0
+        self.every_js = 0
         self.rtf = 0.0
+        self.base_time = 0.0          # node sim clock [s] at the start of the current run
+        self.last_time = 0.0          # run time [s] of the last sample seen in the current run
+        self.count = 0                # samples seen in the current run
         self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
         self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
 
-    # -------------------------------------------------------------- templates
-    def _joint_state_template(self, n: int) -> _CdrTemplate:
-        m = JointState()
-        m.name = list(self.names)
-        m.header.stamp.sec, m.header.stamp.nanosec = 0x1A2B3C4D, 0x2B3C4D5E
-        pos, vel, eff = _sentinels(n, 0), _sentinels(n, 1), _sentinels(n, 2)
-        m.position, m.velocity, m.effort = pos.tolist(), vel.tolist(), eff.tolist()
-        tpl = _CdrTemplate(m, {"sec": ([0x1A2B3C4D], "<i4"), "nanosec": ([0x2B3C4D5E], "<u4"),
-                               "position": (pos, "<f8"), "velocity": (vel, "<f8"), "effort": (eff, "<f8")})
-        # self-test: patch and decode
-        q = np.linspace(-1.0, 1.0, n)
-        tpl.views["position"][:] = q
-        tpl.views["velocity"][:] = 2 * q
-        tpl.views["effort"][:] = 3 * q
-        tpl.views["sec"][0], tpl.views["nanosec"][0] = 12, 345
-        back = tpl.decode()
-        assert list(back.name) == self.names and back.header.stamp.sec == 12 and back.header.stamp.nanosec == 345
-        assert np.array_equal(back.position, q) and np.array_equal(back.effort, 3 * q)
-        return tpl
+    @property
+    def wants_samples(self) -> bool:
+        """Whether the runner must call ``on_sample`` (a stream is on, or runs are paced)."""
+        return bool(self.every_fp or self.every_js or self.rtf > 0.0)
 
-    def _foot_pressure_template(self, trial_id: str) -> _CdrTemplate:
-        m = FootPressure(trial_id=trial_id, repetition=0x3C4D5E6F, phase=0, run_end=False, fell=False)
-        m.header.stamp.sec, m.header.stamp.nanosec = 0x1A2B3C4D, 0x2B3C4D5E
-        f = _sentinels(4, 3)
-        m.left_front, m.left_back, m.right_front, m.right_back = (float(x) for x in f)
-        tpl = _CdrTemplate(m, {"sec": ([0x1A2B3C4D], "<i4"), "nanosec": ([0x2B3C4D5E], "<u4"),
-                               "repetition": ([0x3C4D5E6F], "<u4"), "forces": (f, "<f8")})
-        # phase is the uint8 right after repetition (CDR: no padding before a 1-byte field)
-        tpl.views["phase"] = np.frombuffer(tpl.buf, dtype=np.uint8, count=1,
-                                           offset=tpl.offsets["repetition"] + 4)
-        tpl.views["phase"][0] = 2
-        tpl.views["repetition"][0] = 7
-        tpl.views["forces"][:] = [1.0, 2.0, 3.0, 4.0]
-        tpl.views["sec"][0], tpl.views["nanosec"][0] = 5, 6
-        back = tpl.decode()
-        assert (back.trial_id == trial_id and back.phase == 2 and back.repetition == 7 and not back.run_end
-                and not back.fell and back.header.stamp.sec == 5 and back.header.stamp.nanosec == 6
-                and [back.left_front, back.left_back, back.right_front, back.right_back] == [1.0, 2.0, 3.0, 4.0])
-        return tpl
+    def start_trial(self, trial_id: str, every_fp: int, every_js: int, rtf: float, sim_clock: float) -> None:
+        """``every_fp`` / ``every_js``: publish every k-th control sample (0 = not at all);
+        ``rtf``: simulated s per wall s (0 = unpaced); ``sim_clock``: node sim time [s]."""
+        self.every_fp, self.every_js = max(0, int(every_fp)), max(0, int(every_js))
+        self.rtf = float(rtf)
+        self.fp.trial_id = trial_id
+        self.sim0 = sim_clock
+        self.wall0 = time.perf_counter()
 
-    # -------------------------------------------------------------- publishing
-    def _stamp(self, header, t: float) -> None:
-        ns = int(round(t * 1e9))
-        header.stamp.sec = ns // 1_000_000_000
-        header.stamp.nanosec = ns % 1_000_000_000
+    def start_run(self, k: int, sim_clock: float) -> None:
+        self.fp.repetition = k
+        self.base_time = sim_clock
+        self.last_time = 0.0
+        self.count = 0
+
+    def run_clock(self) -> float:
+        """Node sim time [s] of the last sample seen in the current run."""
+        return self.base_time + self.last_time
 
     def on_sample(self, s: trial_mod.Sample) -> None:
-        """TrialRunner callback, every control sample: publish every ``every``-th one."""
-        self.last = s
+        """TrialRunner callback, every control sample: publish the decimated streams, pace."""
         i = self.count
         self.count = i + 1
-        pub_fp = not i % self.every
-        pub_js = not i % self.every_js
-        if not (pub_fp or pub_js):
-            return
+        self.last_time = s.time
         t = self.base_time + s.time
-        ns = int(round(t * 1e9))
-        stamp = (ns // 1_000_000_000, ns % 1_000_000_000)
-        jv = self._js_views
-        if not pub_js:
-            pass
-        elif jv is not None:
-            st, pos, vel, eff = jv
-            st[:] = stamp
-            pos[:] = s.qpos
-            vel[:] = s.qvel
-            eff[:] = s.torque
-            self._js_publish(bytes(self.js_tpl.buf))
-        else:
+        if self.every_js and not i % self.every_js:
             js = self.js
-            js.header.stamp.sec, js.header.stamp.nanosec = stamp
+            _set_stamp(js.header.stamp, t)
             self._pos_np[:] = s.qpos
             self._vel_np[:] = s.qvel
             self._eff_np[:] = s.torque
-            self._js_publish(js)
-        fv = self._fp_views
-        if not pub_fp:
-            pass
-        elif fv is not None:
-            st, phase, forces = fv
-            st[:] = stamp
-            phase[0] = s.phase
-            forces[:] = s.pressures
-            self._fp_publish(bytes(self.fp_tpl.buf))
-        else:
+            self.node._js_pub.publish(js)
+        if self.every_fp and not i % self.every_fp:
             fp = self.fp
-            fp.header.stamp.sec, fp.header.stamp.nanosec = stamp
+            _set_stamp(fp.header.stamp, t)
             fp.phase = int(s.phase)
             p = s.pressures
             fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
                 float(p[0]), float(p[1]), float(p[2]), float(p[3]))
-            self._fp_publish(fp)
+            self.node._fp_pub.publish(fp)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf
             ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)
             if ahead > 0.0:
                 time.sleep(ahead)
-
-    def start_trial(self, trial_id: str, every: int, rtf: float, sim_clock: float,
-                    every_js: Optional[int] = None) -> None:
-        """``every``/``every_js``: publish foot_pressure / joint_states every k-th control sample."""
-        self.trial_id = trial_id
-        self.every = max(1, int(every))
-        self.every_js = self.every if every_js is None else max(1, int(every_js))
-        self.rtf = float(rtf)
-        self.fp.trial_id = trial_id
-        self.fp.run_end = False
-        self.fp.fell = False
-        try:
-            self.fp_tpl = self._foot_pressure_template(trial_id)
-            self._fp_views = (self.fp_tpl.stamp_view(), self.fp_tpl.views["phase"], self.fp_tpl.views["forces"])
-        except (ValueError, AssertionError) as exc:
-            self.fp_tpl = self._fp_views = None
-            self.node.get_logger().warn(f"publishing FootPressure objects (no CDR template: {exc})")
-        self.sim0 = sim_clock
-        self.wall0 = time.perf_counter()
-
-    def start_run(self, k: int, sim_clock: float) -> None:
-        self.repetition = k
-        self.fp.repetition = k
-        if self.fp_tpl is not None:
-            self.fp_tpl.views["repetition"][0] = k
-        self.base_time = sim_clock
-        self.last = None
-        self.count = 0
-
-    def end_run(self, fell: bool) -> float:
-        """Publish run k's ``run_end`` marker; return the node sim clock after the run [s]."""
-        s = self.last
-        t = self.base_time + (s.time if s is not None else 0.0)
-        self._marker(t, phase=int(s.phase) if s is not None else trial_mod.PHASE_IDLE,
-                     repetition=self.repetition, fell=fell,
-                     pressures=s.pressures if s is not None else np.zeros(4))
-        return t
-
-    def abandon_run(self) -> float:
-        """A run interrupted before its end: no marker; return the sim clock reached [s]."""
-        s = self.last
-        return self.base_time + (s.time if s is not None else 0.0)
-
-    def close_trial(self, runs: int, t: float) -> None:
-        """Publish the trial-closing sample (PHASE_IDLE, run_end, repetition = runs)."""
-        p = self.last.pressures if self.last is not None else np.zeros(4)
-        self._marker(t, phase=trial_mod.PHASE_IDLE, repetition=runs, fell=False, pressures=p)
-
-    def _marker(self, t, phase, repetition, fell, pressures) -> None:
-        m = FootPressure(trial_id=self.trial_id, repetition=int(repetition), phase=int(phase),
-                         run_end=True, fell=bool(fell),
-                         left_front=float(pressures[0]), left_back=float(pressures[1]),
-                         right_front=float(pressures[2]), right_back=float(pressures[3]))
-        self._stamp(m.header, t)
-        self.node._fp_pub.publish(m)
 
 
 class SimNode(Node):
@@ -503,10 +415,12 @@ class SimNode(Node):
         self._stop = threading.Event()
 
         # --- topics (relative names, except the shared /robot_gait)
-        self._js_pub = self.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
+        self._js_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_QOS)
         self._fp_pub = self.create_publisher(FootPressure, "foot_pressure", FOOT_PRESSURE_QOS)
+        self._series_pub = self.create_publisher(FootPressureSeries, "foot_pressure_series",
+                                                 FOOT_PRESSURE_SERIES_QOS)
         self._gait_pub = self.create_publisher(JointTrajectory, "/robot_gait", ROBOT_GAIT_QOS)
-        self._pub = _Publisher(self, self.runner.joint_names)
+        self._pub = _StreamPublisher(self, self.runner.joint_names)
         self.robot_gait_msg = gait_to_trajectory(self.initial_gait)
         self._gait_pub.publish(self.robot_gait_msg)
 
@@ -542,14 +456,14 @@ class SimNode(Node):
         self.declare_parameter("seed", 0, ParameterDescriptor(
             description="base of the node's own run-seed sequence (goals with use_seed=false)",
             integer_range=[IntegerRange(from_value=0, to_value=2 ** 62, step=1)]))
-        self.declare_parameter("publish_rate", 100.0, ParameterDescriptor(
-            description="Hz of SIMULATED time for joint_states/foot_pressure (every k-th control "
-                        f"sample, k = round({CONTROL_RATE_HZ:g} / publish_rate))",
+        self.declare_parameter("publish_rate", DEFAULT_PUBLISH_RATE_HZ, ParameterDescriptor(
+            description="Hz of SIMULATED time for the per-sample streams joint_states/foot_pressure "
+                        f"(every k-th control sample, k = round({CONTROL_RATE_HZ:g} / publish_rate)); "
+                        "0 = no stream (verdicts come from foot_pressure_series either way)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
         self.declare_parameter("joint_states_rate", 0.0, ParameterDescriptor(
-            description="Hz of simulated time for joint_states only; 0 = publish_rate (a lower rate "
-                        "halves the message load on same-process subscribers; foot_pressure keeps "
-                        "publish_rate)",
+            description="Hz of simulated time for joint_states only; 0 = publish_rate (foot_pressure "
+                        "keeps publish_rate)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
         self.declare_parameter("real_time_factor", 0.0, ParameterDescriptor(
             description="simulated seconds per wall second: 0 = as fast as possible, 1 = real time",
@@ -626,13 +540,16 @@ class SimNode(Node):
             self._noise_scale = noise
         if int(self._param("seed")) != self._seed_base:
             self._seed_base, self._seed_count = int(self._param("seed")), 0
-        every = max(1, int(round(CONTROL_RATE_HZ / float(self._param("publish_rate")))))
+        rate = float(self._param("publish_rate"))
         js_rate = float(self._param("joint_states_rate"))
-        every_js = max(1, int(round(CONTROL_RATE_HZ / js_rate))) if js_rate > 0 else every
         pub = self._pub
-        pub.start_trial(goal.trial_id, every, float(self._param("real_time_factor")), self._sim_clock,
-                        every_js=every_js)
+        pub.start_trial(goal.trial_id, stream_every(rate), stream_every(js_rate if js_rate > 0 else rate),
+                        float(self._param("real_time_factor")), self._sim_clock)
+        # s from a run's start to its first candidate sample (the runner's schedule does not
+        # depend on the noise); sample i of a run is at (i + 1) / control rate
+        candidate_offset = (self.runner.schedule(candidate)[2].start + 1) / CONTROL_RATE_HZ
         outcomes = []
+        closed = False            # a series with last_in_trial has been published
         error = ""
         t0 = time.perf_counter()
         try:
@@ -644,15 +561,23 @@ class SimNode(Node):
                 else:
                     seed = _run_seed(self._seed_base, self._seed_count)
                     self._seed_count += 1
-                pub.start_run(k, self._sim_clock)
-                runs = self.runner.run(candidate, repetitions=1, seed=seed, on_sample=pub.on_sample,
+                run_start = self._sim_clock
+                pub.start_run(k, run_start)
+                # Without a stream or pacing the runner needs no per-sample callback (it then
+                # checks for falls in blocks: the same outcome, less overhead).
+                on_sample = pub.on_sample if pub.wants_samples else None
+                runs = self.runner.run(candidate, repetitions=1, seed=seed, on_sample=on_sample,
                                        should_stop=lambda: self._should_stop(goal_handle))
-                if not runs:                       # interrupted within the run
-                    self._sim_clock = pub.abandon_run()
+                if not runs:                       # interrupted within the run: no outcome
+                    self._sim_clock = max(self._sim_clock, pub.run_clock())
                     break
                 out = runs[0]
-                self._sim_clock = pub.end_run(out.fell)
                 outcomes.append(out)
+                series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
+                                           run_start=run_start, candidate_offset=candidate_offset)
+                self._sim_clock = _stamp_s(series.header.stamp)
+                self._series_pub.publish(series)
+                closed = series.last_in_trial
                 goal_handle.publish_feedback(ExecuteGait.Feedback(
                     repetition=k, repetitions=reps, fell=bool(out.fell),
                     lateral_swing=float(out.lateral_swing), forward_distance=float(out.forward_distance)))
@@ -666,16 +591,18 @@ class SimNode(Node):
             # Ctrl-C / destroy_node: the middleware may be gone; close what can still be closed
             # and do not raise out of the executor thread
             try:
-                pub.close_trial(len(outcomes), self._sim_clock)
+                if not closed:
+                    self._series_pub.publish(trial_close_series(goal.trial_id, len(outcomes), self._sim_clock))
                 goal_handle.abort()
             except Exception:  # context invalid: nothing can be published any more
                 pass
             return self._result(result, outcomes, f"node shutting down after {len(outcomes)}/{reps} runs")
-        # close the trial whatever happened (the stability monitor waits for this sample)
-        try:
-            pub.close_trial(len(outcomes), self._sim_clock)
-        except Exception as exc:
-            log.warn(f"could not publish the trial close of {goal.trial_id!r}: {exc}")
+        # close the trial whatever happened (the stability monitor waits for its last message)
+        if not closed:
+            try:
+                self._series_pub.publish(trial_close_series(goal.trial_id, len(outcomes), self._sim_clock))
+            except Exception as exc:
+                log.warn(f"could not publish the trial close of {goal.trial_id!r}: {exc}")
         wall = time.perf_counter() - t0
         summary = f"{len(outcomes)}/{reps} runs, {sum(o.fell for o in outcomes)} fell, {wall:.2f} s wall"
         if error:

@@ -1,6 +1,7 @@
-"""SimNode in an executor with test clients: a short trial end to end (JointState, FootPressure
-with its run_end / trial-close samples, feedback, result), goal rejection, the latched
-/robot_gait, cancellation, parameter validation, and a two-worker pool in one process.
+"""SimNode in an executor with test clients: a short trial end to end (FootPressureSeries per run
+with the trial boundaries, the decimated JointState / FootPressure streams, feedback, result),
+goal rejection, the latched /robot_gait, cancellation, parameter validation, and a two-worker
+pool in one process.
 
 The trials are shortened to one gait cycle of the robot gait (the runner accepts any whole
 number of cycles) to keep the suite's run time modest.
@@ -16,16 +17,21 @@ import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait
-from gait_interfaces.msg import FootPressure
+from gait_interfaces.msg import FootPressure, FootPressureSeries
 from gait_sim_node import model as model_mod
 from gait_sim_node import trial as trial_mod
-from gait_sim_node.sim_node import (FOOT_PRESSURE_QOS, ROBOT_GAIT_QOS, SimNode, gait_to_trajectory,
-                                    scaled_noise, trajectory_to_gait)
+from gait_sim_node.sim_node import (FOOT_PRESSURE_SERIES_QOS, ROBOT_GAIT_QOS, SimNode, gait_to_trajectory,
+                                    outcome_to_series, scaled_noise, stream_every, trajectory_to_gait)
+
+#: A best-effort reader (matches the sensor-data writer) deep enough that, in one process,
+#: no sample of a burst is dropped from its history before the test's callback runs.
+DEEP_SENSOR_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             history=HistoryPolicy.KEEP_LAST)
 
 
 class Client:
@@ -35,22 +41,20 @@ class Client:
         self.node = rclpy.create_node(name, context=context)
         self.js: list[JointState] = []
         self.fp: list[FootPressure] = []
-        self.fp_wall: list[float] = []
+        self.series: list[FootPressureSeries] = []
         prefix = f"/{ns}" if ns else ""
         self.node.create_subscription(JointState, f"{prefix}/joint_states", self.js.append,
                                       qos_profile_sensor_data)
-        self.node.create_subscription(FootPressure, f"{prefix}/foot_pressure", self._on_fp,
-                                      FOOT_PRESSURE_QOS)
+        self.node.create_subscription(FootPressure, f"{prefix}/foot_pressure", self.fp.append,
+                                      DEEP_SENSOR_QOS)
+        self.node.create_subscription(FootPressureSeries, f"{prefix}/foot_pressure_series", self.series.append,
+                                      FOOT_PRESSURE_SERIES_QOS)
         self.action = ActionClient(self.node, ExecuteGait, f"{prefix}/execute_gait")
         self.feedback: list = []
 
-    def _on_fp(self, msg):
-        self.fp.append(msg)
-        self.fp_wall.append(time.monotonic())
-
     def closed(self, trial_id: str) -> bool:
-        return any(m.trial_id == trial_id and m.run_end and m.phase == FootPressure.PHASE_IDLE
-                   for m in self.fp)
+        """The trial's last series (last_in_trial) has arrived."""
+        return any(m.trial_id == trial_id and m.last_in_trial for m in self.series)
 
     def send(self, executor, spin, goal, timeout=10.0):
         """Send ``goal``; return the goal handle once accepted/rejected."""
@@ -79,7 +83,11 @@ def executor(ros_context):
 
 
 def _run_samples(fp, trial_id, k):
-    return [m for m in fp if m.trial_id == trial_id and m.repetition == k and not m.run_end]
+    return [m for m in fp if m.trial_id == trial_id and m.repetition == k]
+
+
+def _t(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 # ------------------------------------------------------------------------------------------
@@ -104,18 +112,19 @@ def test_helpers_roundtrip_and_noise_scale():
 
 
 def test_short_trial_streams_topics_and_returns_result(ros_context, executor, spin):
-    node = SimNode(context=ros_context)
+    # the streams at the full control rate, so they can be checked sample by sample against the series
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("publish_rate", value=100.0)])
     client = Client(ros_context)
     executor.add_node(node)
     executor.add_node(client.node)
     # let discovery match the subscriptions before the trial starts streaming
     spin(executor, lambda: node.count_subscribers("foot_pressure") >= 1 and
-         node.count_subscribers("joint_states") >= 1, 5.0)
+         node.count_subscribers("joint_states") >= 1 and node.count_subscribers("foot_pressure_series") >= 1, 5.0)
     goal = short_goal(node, "trial-a", repetitions=2, seed=11)
     handle = client.send(executor, spin, goal)
     assert handle.accepted
     res = client.result(executor, spin, handle).result
-    assert spin(executor, lambda: client.closed("trial-a"), 10.0), "trial close sample not received"
+    assert spin(executor, lambda: client.closed("trial-a"), 10.0), "last series of the trial not received"
 
     # --- result
     assert res.runs == 2 and len(res.fell) == 2 and len(res.lateral_swing) == 2
@@ -128,31 +137,55 @@ def test_short_trial_streams_topics_and_returns_result(ros_context, executor, sp
     assert all(f.repetitions == 2 for f in client.feedback)
     assert [f.fell for f in client.feedback] == list(res.fell)
 
-    # --- foot_pressure: per run all control samples (publish_rate = control rate), then exactly
-    # one run_end marker carrying `fell`, then the trial close (PHASE_IDLE, repetition = runs)
+    # --- foot_pressure_series: one per run, the last one closes the trial; no extra close message
+    series = [m for m in client.series if m.trial_id == "trial-a"]
+    assert [(m.repetition, m.runs_in_trial, m.last_in_trial) for m in series] == [(0, 2, False), (1, 2, True)]
+    assert [m.fell for m in series] == list(res.fell)
+    assert [m.fall_reason for m in series] == list(res.fall_reason)
+    spc = node.initial_gait.samples_per_cycle
+    for m in series:
+        n = len(m.stamps)
+        assert len(m.phase) == len(m.left_front) == len(m.left_back) == len(m.right_front) == len(m.right_back) == n
+        assert set(m.phase) <= {FootPressureSeries.PHASE_CANDIDATE}
+        if not m.fell:
+            assert n == spc and m.n_cycles == 1 and math.isnan(m.fall_time)
+        assert np.all(np.diff(m.stamps) == pytest.approx(0.01, abs=1e-9))
+        assert _t(m.header.stamp) > _t(m.run_start) + m.stamps[-1] - 1e-9
+    assert _t(series[1].run_start) == pytest.approx(_t(series[0].header.stamp), abs=1e-9)
+
+    # --- foot_pressure: best effort (sensor data), so a fast trial may lose samples in transport;
+    # the ones received are run k's control samples in order, on the 10 ms grid, and every
+    # candidate-phase one is exactly a sample of the run's series (same stamp, same forces)
     fp = [m for m in client.fp if m.trial_id == "trial-a"]
     full_len = len(node.runner.schedule(node.initial_gait.repeat(1))[0])
-    markers = [m for m in fp if m.run_end]
-    assert [(m.repetition, m.phase == FootPressure.PHASE_IDLE) for m in markers] == [(0, False), (1, False), (2, True)]
-    assert [m.fell for m in markers[:2]] == list(res.fell)
-    assert fp[-1] is markers[-1]
-    idx = [fp.index(m) for m in markers]
+    assert len(fp) > 0 and not any(m.run_end or m.fell for m in fp)
     for k in range(2):
         samples = _run_samples(fp, "trial-a", k)
         expected = round(res.fall_time[k] * 100) if res.fell[k] else full_len
-        assert len(samples) == expected
-        assert max(fp.index(s) for s in samples) < idx[k]   # the marker is the run's last sample
+        assert len(samples) <= expected
+        if not samples:
+            continue
         phases = [s.phase for s in samples]
         assert phases == sorted(phases)                    # idle -> blend in -> candidate -> out
-        if not res.fell[k]:
-            assert set(phases) == {0, 1, 2, 3}
-        # standing/walking: the sole sensors carry the robot (~7 kg) at least in the idle phase
-        idle = np.array([[s.left_front, s.left_back, s.right_front, s.right_back]
-                         for s in samples if s.phase == 0])
-        assert idle.sum(axis=1).max() > 0.5 * model_mod.HOAP2_MASS_KG * 9.81
-    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in fp]
+        m = series[k]
+        t0 = _t(m.run_start)
+        steps = (np.array([_t(s.header.stamp) for s in samples]) - t0) / 0.01
+        np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+        assert steps.min() >= 1 and steps.max() <= expected
+        by_step = {int(round(t / 0.01)): row for t, row in zip(
+            m.stamps, np.column_stack([m.left_front, m.left_back, m.right_front, m.right_back]))}
+        cand = [(int(round(st)), s) for st, s in zip(steps, samples) if s.phase == FootPressure.PHASE_CANDIDATE]
+        assert len(cand) <= len(m.stamps)
+        for st, s in cand:
+            np.testing.assert_array_equal([s.left_front, s.left_back, s.right_front, s.right_back], by_step[st])
+        # standing/walking: the sole sensors carry the robot (~7 kg); in the series too
+        assert max(s.left_front + s.left_back + s.right_front + s.right_back
+                   for s in samples) > 0.5 * model_mod.HOAP2_MASS_KG * 9.81
+    for m in series:
+        load = np.array(m.left_front) + np.array(m.left_back) + np.array(m.right_front) + np.array(m.right_back)
+        assert load.max() > 0.5 * model_mod.HOAP2_MASS_KG * 9.81
+    stamps = [_t(m.header.stamp) for m in fp]
     assert all(b >= a for a, b in zip(stamps, stamps[1:])), "sim-time stamps must not go back"
-    assert stamps[1] - stamps[0] == pytest.approx(0.01, abs=1e-6)
 
     # --- joint_states: best effort, so some may be lost; the ones received are complete
     assert len(client.js) > 10
@@ -164,6 +197,21 @@ def test_short_trial_streams_topics_and_returns_result(ros_context, executor, sp
     assert np.all(np.asarray(m.position) > lim[:, 0] - 0.1) and np.all(np.asarray(m.position) < lim[:, 1] + 0.1)
     node.destroy_node()
     client.node.destroy_node()
+
+
+def test_series_helpers_and_stream_decimation():
+    out = trial_mod.RunOutcome(fell=True, fall_time=2.5, fall_reason="torso tilt",
+                               pressures=np.arange(12.0).reshape(3, 4), pressure_times=np.arange(3) * 0.01,
+                               torso=np.zeros((250, 3)), lateral_swing=float("nan"), forward_distance=0.1,
+                               n_cycles=0, torso_times=np.arange(1, 251) * 0.01)
+    m = outcome_to_series(out, "t", 2, 5, last_in_trial=False, run_start=10.0, candidate_offset=1.21)
+    assert (m.trial_id, m.repetition, m.runs_in_trial, m.last_in_trial) == ("t", 2, 5, False)
+    assert list(m.left_front) == [0.0, 4.0, 8.0] and list(m.right_back) == [3.0, 7.0, 11.0]
+    np.testing.assert_allclose(m.stamps, [1.21, 1.22, 1.23])
+    assert list(m.phase) == [FootPressureSeries.PHASE_CANDIDATE] * 3
+    assert m.fell and m.fall_time == 2.5 and m.fall_reason == "torso tilt" and m.n_cycles == 0
+    assert _t(m.run_start) == 10.0 and _t(m.header.stamp) == pytest.approx(12.5)
+    assert [stream_every(r) for r in (100.0, 25.0, 10.0, 0.0)] == [1, 4, 10, 0]
 
 
 def test_bad_goals_are_rejected_and_node_keeps_serving(ros_context, executor, spin):
@@ -266,23 +314,30 @@ def test_cancel_closes_trial_and_publish_rate_decimates(ros_context, executor, s
     assert res.status == 5  # GoalStatus.STATUS_CANCELED
     assert 1 <= res.result.runs < 4
     assert spin(executor, lambda: client.closed("to-cancel"), 10.0)
-    close = [m for m in client.fp if m.trial_id == "to-cancel" and m.phase == 0 and m.run_end]
-    assert len(close) == 1 and close[0].repetition == res.result.runs
-    # every 4th control sample of run 0 (25 Hz of 100 Hz), starting with the first
+    # one series per completed run, then the close message (repetition -1, runs_in_trial = runs)
+    series = [m for m in client.series if m.trial_id == "to-cancel"]
+    assert [m.repetition for m in series] == list(range(res.result.runs)) + [-1]
+    assert [m.last_in_trial for m in series] == [False] * res.result.runs + [True]
+    close = series[-1]
+    assert close.runs_in_trial == res.result.runs and len(close.stamps) == 0
+    # every 4th control sample of run 0 (25 Hz of 100 Hz), starting with the first: the received
+    # ones (best effort: some may be lost) lie on the 40 ms grid from the run's first sample
     n0 = (round(res.result.fall_time[0] * 100) if res.result.fell[0]
           else len(node.runner.schedule(node.initial_gait.repeat(1))[0]))
     samples = _run_samples(client.fp, "to-cancel", 0)
-    assert len(samples) == math.ceil(n0 / 4)
-    st = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in samples]
-    assert np.allclose(np.diff(st), 0.04, atol=1e-6)
+    assert len(samples) <= math.ceil(n0 / 4)
+    idx = (np.array([_t(s.header.stamp) for s in samples]) - _t(series[0].run_start)) / 0.01 - 1
+    np.testing.assert_allclose(idx, np.round(idx), atol=1e-6)
+    assert np.all(np.round(idx) % 4 == 0) and np.all(idx < n0)
     # joint_states at their own 10 Hz: received stamps (best effort: some may be lost) on a 0.1 s grid
     js_t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in client.js])
     assert len(js_t) >= 5
     steps = np.diff(js_t) / 0.1
     assert np.allclose(steps, np.round(steps), atol=1e-4) and np.all(np.round(steps) >= 1)
     # run-time parameter validation: a bad value is refused with a reason, a good one accepted
-    r = node.set_parameters([Parameter("publish_rate", value=0.0)])[0]
+    r = node.set_parameters([Parameter("publish_rate", value=-1.0)])[0]
     assert not r.successful and "publish_rate" in r.reason
+    assert node.set_parameters([Parameter("publish_rate", value=0.0)])[0].successful   # 0 = no stream
     r = node.set_parameters([Parameter("real_time_factor", value=-1.0)])[0]
     assert not r.successful and "real_time_factor" in r.reason
     assert node.set_parameters([Parameter("noise", value=0.5)])[0].successful
@@ -324,8 +379,9 @@ def test_two_namespaced_workers_serve_in_parallel(ros_context, executor, spin):
     results = [c.result(executor, spin, h).result for c, h in zip(clients, handles)]
     for k, c in enumerate(clients):
         assert spin(executor, lambda: c.closed(f"par-{k}"), 10.0)
-        # each worker's topic carries only its own trial
+        # each worker's topics carry only its own trial
         assert {m.trial_id for m in c.fp} == {f"par-{k}"}
+        assert {m.trial_id for m in c.series} == {f"par-{k}"}
     assert all(r.runs == 1 for r in results)
     # parallel: each worker simulated while the other one did (the intervals overlap)
     assert all(len(w) > 100 for w in sim_wall)

@@ -1,36 +1,31 @@
 """``ros2 run stability_monitor_node monitor``: the stability monitor node ``stability_monitor``.
 
 Subscribes, for every simulator worker namespace ``ns`` in the parameter ``sim_namespaces``
-(default ``[""]``, i.e. the root topics):
-- ``<ns>/foot_pressure`` (gait_interfaces/FootPressure): the four sole forces of every control
-  sample, with trial_id / repetition / phase / run_end / fell. Run and trial boundaries follow the
-  protocol in :mod:`stability_monitor_node.tracker` (a run ends at ``run_end``; a sample with
-  ``phase == PHASE_IDLE`` and ``run_end`` closes trial ``trial_id`` and its ``repetition`` is
-  the number of runs). Each namespace has its own tracker, so parallel workers never mix.
-- ``<ns>/joint_states`` (sensor_msgs/JointState, only with ``watch_joint_states``; off by default
-  because the simulator already reports falls and every callback costs GIL time in a one-process
-  graph): divergence guard. A non-finite joint position
-  or velocity while a run is open marks that run fallen ("simulation diverged"). (Whether the
-  robot fell is otherwise the simulator's call, from the torso pose the topics do not carry; it
-  arrives as FootPressure.fell.)
+(default ``[""]``, i.e. the root topics), to ``<ns>/foot_pressure_series``
+(gait_interfaces/FootPressureSeries): one message per completed run with the run's whole
+candidate-phase pressure series, its fall outcome and the trial boundaries (``runs_in_trial``,
+``last_in_trial``; protocol in FootPressureSeries.msg and :mod:`stability_monitor_node.series`).
+Each namespace has its own :class:`~stability_monitor_node.series.TrialBook`, so parallel
+workers never mix. The per-sample ``<ns>/foot_pressure`` and ``<ns>/joint_states`` streams are
+NOT read: no verdict depends on a stream sample arriving (they may be decimated or off).
 
 Publishes ``/stability_verdict`` (gait_interfaces/StabilityVerdict): one per run
-(``repetition >= 0``) at its ``run_end`` and one per trial (``repetition == -1``) when the trial
-is closed; stamps are the closing sample's (simulation time).
+(``repetition >= 0``) when its series arrives and one per trial (``repetition == -1``) when the
+trial's last message arrives; stamps are that message's header stamp (simulation time).
 
-QoS (our choice): the simulator publishes /foot_pressure with the sensor-data profile (best
-effort, keep last). Best effort never blocks the simulator, but a reader whose history is full
-drops samples, and a single-threaded process lets the sim publish a whole trial (thousands of
-samples) before this node's callback runs. So the monitor subscribes best effort (compatible with
-best-effort and reliable publishers) with a deep keep-last history, parameter ``queue_depth``
-(default 20000 samples ~ 200 s at 100 Hz, several trials): in one process nothing is lost then,
-since FastDDS hands intra-process samples straight into the reader's history. Verdicts are
-published reliable, keep last 1000.
+A malformed series (NaN / inf, arrays of different lengths, ...) is refused: the reason is
+logged, the run counts as unstable (``series refused: ...``) and the monitor keeps serving.
+
+QoS (our choice): the series subscription is RELIABLE, KEEP_LAST ``queue_depth`` (default 100
+runs), volatile, matching gait_sim_node's publisher: every run's series is the only copy of its
+data, and a message per run is cheap to deliver reliably. Verdicts are published reliable, keep
+last 1000.
 
 Parameters (validated; invalid values are rejected with a reason):
 - ``threshold`` (double, 0.5, > 0): g; changeable at run time, applies to runs judged afterwards.
-- ``cycles`` (int, 5, >= 1): gait cycles in a run's candidate phase (Eq. 2's n).
-- ``sim_namespaces`` (string[], [""]), ``queue_depth`` (int, 20000, >= 10): read-only.
+- ``cycles`` (int, 5, >= 1): Eq. 2's n for a series that carries ``n_cycles == 0``
+  (gait_sim_node always sends the candidate cycles executed, which the offline path uses too).
+- ``sim_namespaces`` (string[], [""]), ``queue_depth`` (int, 100, >= 10): read-only.
 """
 from __future__ import annotations
 
@@ -42,29 +37,42 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult, IntegerRange
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from gait_interfaces.msg import FootPressure, StabilityVerdict
+from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
-from stability_monitor_node.tracker import PressureSample, TrialTracker, VerdictEvent
+from stability_monitor_node.series import (RunSeries, TrialBook, VerdictEvent, series_from_columns,
+                                           series_problem)
 
 VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
+#: Default keep-last depth of the series subscription [messages = runs].
+DEFAULT_SERIES_DEPTH = 100
 
 
-def sample_qos(depth: int) -> QoSProfile:
-    """Best-effort, keep-last ``depth`` reader profile for the sensor streams (see module doc)."""
-    return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.BEST_EFFORT,
-                      history=HistoryPolicy.KEEP_LAST)
+def series_qos(depth: int = DEFAULT_SERIES_DEPTH) -> QoSProfile:
+    """Reliable, volatile, keep-last ``depth`` profile of ``foot_pressure_series`` (module doc)."""
+    return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 
-def _stamp_s(header) -> float:
-    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+def _stamp_s(stamp) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def series_from_msg(msg: FootPressureSeries) -> tuple[RunSeries, str | None]:
+    """The message as a RunSeries, and why its arrays do not fit together (or None)."""
+    return series_from_columns(
+        msg.trial_id, int(msg.repetition), int(msg.runs_in_trial), bool(msg.last_in_trial),
+        msg.stamps, msg.phase,
+        (msg.left_front, msg.left_back, msg.right_front, msg.right_back),
+        fell=bool(msg.fell), fall_time=float(msg.fall_time), fall_reason=str(msg.fall_reason),
+        n_cycles=int(msg.n_cycles), stamp=_stamp_s(msg.header.stamp))
 
 
 class StabilityMonitor(Node):
-    """Judges every run and trial from the foot-pressure stream(s); see the module docstring."""
+    """Judges every run and trial from the foot-pressure series; see the module docstring."""
 
     def __init__(self, **kwargs):
         super().__init__("stability_monitor", **kwargs)
@@ -76,40 +84,35 @@ class StabilityMonitor(Node):
                         "(Eq. 2, dimensionless) is below it; must be > 0"))
         self.declare_parameter("cycles", DEFAULT_CYCLES, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER,
-            description="gait cycles (double steps) in a run's candidate phase",
+            description="gait cycles (double steps) of a run's candidate phase, for series that do "
+                        "not carry n_cycles (gait_sim_node always does)",
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
         self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description="namespaces of the simulator workers whose foot_pressure/joint_states to judge"))
-        self.declare_parameter("queue_depth", 20000, ParameterDescriptor(
+            description="namespaces of the simulator workers whose foot_pressure_series to judge"))
+        self.declare_parameter("queue_depth", DEFAULT_SERIES_DEPTH, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description="keep-last depth of the best-effort sensor subscriptions (samples)",
-            integer_range=[IntegerRange(from_value=10, to_value=10_000_000, step=1)]))
+            description="keep-last depth of the reliable foot_pressure_series subscriptions (runs)",
+            integer_range=[IntegerRange(from_value=10, to_value=1_000_000, step=1)]))
         threshold = float(self.get_parameter("threshold").value)
         cycles = int(self.get_parameter("cycles").value)
         namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
         if len(set(namespaces)) != len(namespaces):
             raise ValueError(f"sim_namespaces has duplicates: {namespaces}")
-        self.declare_parameter("watch_joint_states", False, ParameterDescriptor(
-            type=ParameterType.PARAMETER_BOOL, read_only=True,
-            description="also subscribe <ns>/joint_states as a divergence guard (costs a callback per sample)"))
         depth = int(self.get_parameter("queue_depth").value)
-        watch_joints = bool(self.get_parameter("watch_joint_states").value)
 
-        self._trackers: dict[str, TrialTracker] = {}
+        self._books: dict[str, TrialBook] = {}
         self._pub = self.create_publisher(StabilityVerdict, "/stability_verdict", VERDICT_QOS)
-        qos = sample_qos(depth)
+        qos = series_qos(depth)
         for ns in namespaces:
-            self._trackers[ns] = TrialTracker(n_cycles=cycles, threshold=threshold)
-            self.create_subscription(FootPressure, f"{ns}/foot_pressure",
-                                     lambda m, ns=ns: self._on_pressure(ns, m), qos)
-            if watch_joints:
-                self.create_subscription(JointState, f"{ns}/joint_states",
-                                         lambda m, ns=ns: self._on_joint_state(ns, m), qos)
+            self._books[ns] = TrialBook(n_cycles=cycles, threshold=threshold)
+            self.create_subscription(FootPressureSeries, f"{ns}/foot_pressure_series",
+                                     lambda m, ns=ns: self._on_series(ns, m), qos)
         self.verdicts_published = 0
+        self.series_refused = 0         # malformed series (logged; counted unstable)
         self.get_logger().info(
-            f"judging {[f'{ns}/foot_pressure' for ns in namespaces]}: g={threshold:g}, "
-            f"{cycles} cycles, queue depth {depth}")
+            f"judging {[f'{ns}/foot_pressure_series' for ns in namespaces]}: g={threshold:g}, "
+            f"queue depth {depth}")
 
     # ---- parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -127,32 +130,32 @@ class StabilityMonitor(Node):
                     return SetParametersResult(successful=False,
                                                reason=f"cycles must be an integer >= 1, got {p.value}")
         for p in params:
-            # Trackers exist only after construction; the initial values are read there.
-            for tracker in getattr(self, "_trackers", {}).values():
+            # Books exist only after construction; the initial values are read there.
+            for book in getattr(self, "_books", {}).values():
                 if p.name == "threshold":
-                    tracker.threshold = float(p.value)
+                    book.threshold = float(p.value)
                 elif p.name == "cycles":
-                    tracker.n_cycles = int(p.value)
+                    book.n_cycles = int(p.value)
         return SetParametersResult(successful=True)
 
     # ---- topics -------------------------------------------------------------------------
-    def _on_pressure(self, ns: str, msg: FootPressure) -> None:
-        sample = PressureSample(
-            trial_id=msg.trial_id, repetition=int(msg.repetition), phase=int(msg.phase),
-            pressures=np.array([msg.left_front, msg.left_back, msg.right_front, msg.right_back]),
-            stamp=_stamp_s(msg.header), run_end=bool(msg.run_end), fell=bool(msg.fell))
+    def _on_series(self, ns: str, msg: FootPressureSeries) -> None:
+        """One run's series (or a trial close): publish the verdicts it completes."""
+        topic = f"{ns}/foot_pressure_series"
+        what = f"{topic}: series of {msg.trial_id!r} run {msg.repetition}"
         try:
-            events = self._trackers[ns].feed(sample)
-        except Exception as exc:  # never let one bad sample take the monitor down
-            self.get_logger().error(f"{ns}/foot_pressure sample of {msg.trial_id!r} not judged: {exc!r}")
+            series, problem = series_from_msg(msg)
+            problem = problem or series_problem(series)
+            events = self._books[ns].feed(series, problem)
+        except Exception as exc:  # never let one bad message take the monitor down
+            self.series_refused += 1
+            self.get_logger().error(f"{what} dropped: {exc}")
             return
+        if problem:
+            self.series_refused += 1
+            self.get_logger().error(f"{what} refused (counted unstable): {problem}")
         for event in events:
             self._publish(event, msg.header)
-
-    def _on_joint_state(self, ns: str, msg: JointState) -> None:
-        values = np.concatenate([np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)])
-        if values.size and not np.all(np.isfinite(values)):
-            self._trackers[ns].mark_diverged("simulation diverged: non-finite joint state")
 
     def _publish(self, event: VerdictEvent, header) -> None:
         v = event.verdict
@@ -177,6 +180,7 @@ class StabilityMonitor(Node):
             self.get_logger().info(f"{event.trial_id}: stable ({v.reason})")
         else:
             self.get_logger().warning(f"{event.trial_id}: UNSTABLE ({v.reason})")
+
 
 def main(args=None) -> int:
     rclpy.init(args=args)

@@ -1,10 +1,13 @@
-"""Synthetic foot-pressure streams for the monitor tests (a stand-in for the simulator)."""
+"""Synthetic foot-pressure series for the monitor tests (a stand-in for the simulator)."""
 import numpy as np
 import pytest
+
+from stability_monitor_node.series import PHASE_CANDIDATE, RunSeries
 
 CYCLE = 100          # samples per gait cycle (1 s at 100 Hz)
 CYCLES = 5
 DT = 0.01            # s
+BLEND = 30           # samples of blend-in before the candidate phase
 
 
 def stance_pattern(rng, n=CYCLE):
@@ -17,47 +20,32 @@ def stance_pattern(rng, n=CYCLE):
     return out
 
 
-def run_samples(trial_id, rep, kind, rng, blend=30):
-    """Samples (dicts) of one run. kind: 'regular' | 'noisy' | 'fell' | 'fell_early'."""
-    samples = []
-    t = 0.0
+def run_series(trial_id, rep, kind, rng, runs_in_trial=1, last=False, t0=0.0):
+    """The series of one run as gait_sim_node sends it: candidate samples only.
 
-    def add(phase, p, **flags):
-        nonlocal t
-        samples.append(dict(trial_id=trial_id, repetition=rep, phase=phase, pressures=np.asarray(p, float),
-                            stamp=t, run_end=flags.get("run_end", False), fell=flags.get("fell", False)))
-        t += DT
-
+    kind: 'regular' | 'noisy' (stumbling) | 'fell' (falls 230 samples into the candidate phase)
+    | 'fell_early' (falls in the blend-in: no candidate sample).
+    """
     pattern = stance_pattern(rng)
-    for k in range(blend):
-        add(1, pattern[k % CYCLE])
-    if kind == "fell_early":
-        samples[-1].update(run_end=True, fell=True)
-        return samples
     cand = np.tile(pattern, (CYCLES, 1)) + rng.normal(0, 0.2, (CYCLES * CYCLE, 4))
     if kind == "noisy":
         # Stumbling: every step lands at a random time with a random force.
         cand = np.abs(rng.normal(8.0, 6.0, cand.shape))
-    n = cand.shape[0] if kind != "fell" else 230
-    for k in range(n):
-        add(2, cand[k])
-    if kind == "fell":
-        samples[-1].update(run_end=True, fell=True)
-        return samples
-    for k in range(blend):
-        add(3, pattern[0])
-    samples[-1]["run_end"] = True
-    return samples
+    n = {"fell": 230, "fell_early": 0}.get(kind, cand.shape[0])
+    fell = kind.startswith("fell")
+    stamps = (BLEND + 1 + np.arange(n)) * DT
+    return RunSeries(trial_id=trial_id, repetition=rep, runs_in_trial=runs_in_trial, last_in_trial=last,
+                     stamps=stamps, phase=np.full(n, PHASE_CANDIDATE), pressures=cand[:n].copy(),
+                     fell=fell, fall_time=(BLEND + n) * DT if fell else float("nan"),
+                     fall_reason="torso tilt" if fell else "", n_cycles=n // CYCLE,
+                     stamp=t0 + (BLEND + n + (0 if fell else BLEND)) * DT)
 
 
-def trial_samples(trial_id, kinds, rng, close=True):
-    out = []
-    for rep, kind in enumerate(kinds):
-        out += run_samples(trial_id, rep, kind, rng)
-    if close:
-        out.append(dict(trial_id=trial_id, repetition=len(kinds), phase=0, pressures=np.zeros(4),
-                        stamp=out[-1]["stamp"] + DT, run_end=True, fell=False))
-    return out
+def trial_series(trial_id, kinds, rng):
+    """One series per run, the last one closing the trial."""
+    return [run_series(trial_id, rep, kind, rng, runs_in_trial=len(kinds), last=rep == len(kinds) - 1,
+                       t0=20.0 * rep)
+            for rep, kind in enumerate(kinds)]
 
 
 @pytest.fixture
@@ -65,7 +53,7 @@ def streams():
     class S:
         pass
     s = S()
-    s.run_samples = run_samples
-    s.trial_samples = trial_samples
+    s.run_series = run_series
+    s.trial_series = trial_series
     s.stance_pattern = stance_pattern
     return s
