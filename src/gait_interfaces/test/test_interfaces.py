@@ -7,7 +7,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
-from gait_interfaces.msg import FootPressure, OptimizationProgress, StabilityVerdict
+from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
 
 
 def _trajectory() -> JointTrajectory:
@@ -33,6 +33,21 @@ def test_foot_pressure_round_trip():
     back = _round_trip(msg)
     assert back == msg
     assert (back.left_front, back.left_back, back.right_front, back.right_back) == (12.5, 20.25, 0.0, 37.0)
+
+
+def test_foot_pressure_series_round_trip():
+    msg = FootPressureSeries(trial_id="t-7", repetition=2, runs_in_trial=5, last_in_trial=True,
+                             stamps=[1.21, 1.22], phase=[FootPressureSeries.PHASE_CANDIDATE] * 2,
+                             left_front=[12.5, 13.0], left_back=[20.25, 0.0], right_front=[0.0, 1.0],
+                             right_back=[37.0, 36.0], fell=False, fall_time=math.nan, n_cycles=5)
+    msg.run_start.sec = 40
+    msg.header.stamp.sec = 52
+    back = _round_trip(msg)
+    assert list(back.left_back) == [20.25, 0.0] and list(back.phase) == [2, 2] and back.run_start.sec == 40
+    assert (back.trial_id, back.repetition, back.runs_in_trial, back.last_in_trial, back.n_cycles) == (
+        "t-7", 2, 5, True, 5)
+    assert math.isnan(back.fall_time)
+    assert FootPressureSeries.PHASE_CANDIDATE == FootPressure.PHASE_CANDIDATE == 2
 
 
 def test_stability_verdict_round_trip_and_fixed_array():

@@ -38,9 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g of the stability monitor")
     p.add_argument("--bag-dir", default="", help="where optimisation runs are recorded (default: bags/)")
     p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = simulate as fast as possible")
+    p.add_argument("--publish-rate", type=float, default=25.0,
+                   help="Hz (sim time) of the workers' per-sample /foot_pressure (and /joint_states unless "
+                        "--joint-states-rate is set); 0 = no streams. Verdicts come from "
+                        "/foot_pressure_series (one message per run) whatever the rate")
     p.add_argument("--joint-states-rate", type=float, default=25.0,
-                   help="Hz (sim time) of the workers' /joint_states (foot pressures stay at 100 Hz); "
-                        "0 = the pressure rate. 25 keeps the one-process graph fast")
+                   help="Hz (sim time) of the workers' /joint_states; 0 = --publish-rate")
     return p
 
 
@@ -53,10 +56,11 @@ class GraphExecutors:
     """Spin each node of the graph with an executor of its own, each in its own thread.
 
     Why not one executor for all: rclpy's MultiThreadedExecutor costs about 1-2 ms of GIL time
-    per callback with many entities, and the samples of /foot_pressure and /joint_states are
-    one callback each (the monitor, the recorder), so one shared executor slows the whole graph
-    several-fold. A SingleThreadedExecutor per streaming node keeps each wait set small; the
-    nodes whose action callbacks block get a MultiThreadedExecutor of three threads.
+    per callback with many entities, and every sample of /foot_pressure and /joint_states is one
+    callback of the recorder (the monitor takes one per run, from /foot_pressure_series), so one
+    shared executor slows the whole graph. A SingleThreadedExecutor per streaming node keeps
+    each wait set small; the nodes whose action callbacks block get a MultiThreadedExecutor of
+    three threads.
     """
 
     def __init__(self, nodes, context=None):
@@ -163,6 +167,7 @@ def make_nodes(args, context=None) -> list:
             Parameter("seed", value=int(args.seed) + 1000 * k),
             Parameter("noise", value=float(args.noise)),
             Parameter("real_time_factor", value=float(args.real_time_factor)),
+            Parameter("publish_rate", value=float(args.publish_rate)),
             Parameter("joint_states_rate", value=float(args.joint_states_rate)),
         ], **common))
     # [""] = no file (the built-in reference): an empty list would be typed BYTE_ARRAY by rclpy.

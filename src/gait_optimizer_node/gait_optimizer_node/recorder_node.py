@@ -1,14 +1,15 @@
 """``run_recorder``: records the graph's topics into the bag of the optimisation in progress.
 
-Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressure`` and
-``<ns>/joint_states``, to ``/stability_verdict``, ``/optimization_progress`` and the latched
+Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressure_series``
+(one message per run: the run's whole pressure series, reliable), ``<ns>/foot_pressure`` and
+``<ns>/joint_states`` (the decimated sensor-data streams), to ``/stability_verdict``, ``/optimization_progress`` and the latched
 ``/robot_gait`` and ``/human_reference``; while a recording is open (``start(path)`` ..
 ``stop()``, called by the optimizer node in the same process) every message goes to the
 crash-safe :class:`~gait_optimizer_node.recording.BagRecorder`. The latched topics' latest
 messages are written when a recording starts, so every bag is self-contained.
 
 A node of its own (not subscriptions of the optimizer) so that the graph can spin it in a
-lean single-threaded executor: it takes one callback per published sample.
+lean single-threaded executor: it takes one callback per published stream sample.
 """
 from __future__ import annotations
 
@@ -21,11 +22,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from gait_interfaces.msg import FootPressure, OptimizationProgress, StabilityVerdict
+from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 EVENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: The series as gait_sim_node publishes it (reliable: the bag holds every run's full series).
+SERIES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 # Best effort + deep queue: compatible with any publisher, drops nothing in a burst.
 STREAM_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
@@ -46,6 +49,7 @@ class RunRecorder(Node):
                   ("/robot_gait", JointTrajectory, LATCHED_QOS),
                   ("/human_reference", JointTrajectory, LATCHED_QOS)]
         for ns in namespaces:
+            topics.append((f"{ns}/foot_pressure_series", FootPressureSeries, SERIES_QOS))
             topics.append((f"{ns}/foot_pressure", FootPressure, STREAM_QOS))
             if self.get_parameter("record_joint_states").value:
                 topics.append((f"{ns}/joint_states", JointState, STREAM_QOS))

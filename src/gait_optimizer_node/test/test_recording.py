@@ -9,7 +9,7 @@ import time
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from gait_interfaces.msg import FootPressure, StabilityVerdict
+from gait_interfaces.msg import FootPressure, FootPressureSeries, StabilityVerdict
 from gait_optimizer_node.recording import BagRecorder, deserialize, iter_messages, summarize
 
 
@@ -37,6 +37,26 @@ def test_round_trip_and_summary(tmp_path):
     assert deserialize_message(raw[3], StabilityVerdict) == _verdict(3)
     stamps = [s for _, _, s, _ in iter_messages(path)]
     assert stamps == sorted(stamps)
+
+
+def test_foot_pressure_series_is_recorded_and_decodes(tmp_path):
+    """The per-run series (variable-length arrays, uint8[], nested Time) round-trips through a bag:
+    rosbags registers FootPressureSeries from its .msg and decodes it, rclpy gets the same message."""
+    series = FootPressureSeries(trial_id="s", repetition=1, runs_in_trial=5, last_in_trial=False,
+                                stamps=[1.21, 1.22, 1.23], phase=[2, 2, 2], left_front=[1.0, 2.0, 3.0],
+                                left_back=[4.0, 5.0, 6.0], right_front=[0.0, 0.5, 0.0], right_back=[7.0, 8.0, 9.0],
+                                fell=True, fall_time=2.5, fall_reason="torso tilt", n_cycles=0)
+    series.run_start.sec = 10
+    path = tmp_path / "bag"
+    with BagRecorder(path) as rec:
+        rec.write("/sim0/foot_pressure_series", "gait_interfaces/msg/FootPressureSeries",
+                  serialize_message(series), 1_000_000_000)
+    assert {t.name: t.count for t in summarize(path).topics} == {"/sim0/foot_pressure_series": 1}
+    (m,) = deserialize(path, "/sim0/foot_pressure_series")
+    assert m.trial_id == "s" and m.repetition == 1 and m.runs_in_trial == 5 and m.run_start.sec == 10
+    assert list(m.phase) == [2, 2, 2] and list(m.right_back) == [7.0, 8.0, 9.0] and m.fall_reason == "torso tilt"
+    raw = next(iter_messages(path))[3]
+    assert deserialize_message(raw, FootPressureSeries) == series
 
 
 WRITER = textwrap.dedent("""
