@@ -11,8 +11,9 @@ blend out, stand), i.e. the same control targets everywhere:
             the precomputed targets, nothing else (the physics alone);
 2. trial:   ``TrialRunner.run`` (noise, fall detection, recording; no ``on_sample``);
 3. node-0:  a ``SimNode`` in a MultiThreadedExecutor serving the same trial as an ExecuteGait
-            goal, publishing joint_states + foot_pressure at ``--publish-rate`` Hz, nobody
-            subscribed (wall time from sending the goal to the result);
+            goal, publishing joint_states + foot_pressure at ``--publish-rate`` Hz and one
+            foot_pressure_series per run, nobody subscribed (wall time from sending the goal
+            to the result);
 4. node:    the same with a subscriber counting every message in ANOTHER process;
 5. node-in: the same with the counting subscriber in the node's own process and executor (it
             shares the GIL with the simulation, as the nodes of ``graph`` do).
@@ -83,19 +84,21 @@ import sys, threading, time, rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from gait_interfaces.msg import FootPressure
-from gait_sim_node.sim_node import FOOT_PRESSURE_QOS
+from gait_interfaces.msg import FootPressure, FootPressureSeries
+from gait_sim_node.sim_node import FOOT_PRESSURE_QOS, FOOT_PRESSURE_SERIES_QOS
 rclpy.init()
 node = rclpy.create_node("bench_subscriber_process")
 counts = {"js": 0, "fp": 0}
 done = threading.Event()
-def on_fp(msg):
+def on_fp(_msg):
     counts["fp"] += 1
-    if msg.run_end and msg.phase == FootPressure.PHASE_IDLE:
+def on_series(msg):
+    if msg.last_in_trial:
         done.set()
 def on_js(_msg):
     counts["js"] += 1
 node.create_subscription(FootPressure, "foot_pressure", on_fp, FOOT_PRESSURE_QOS)
+node.create_subscription(FootPressureSeries, "foot_pressure_series", on_series, FOOT_PRESSURE_SERIES_QOS)
 node.create_subscription(JointState, "joint_states", on_js, qos_profile_sensor_data)
 ex = SingleThreadedExecutor()
 ex.add_node(node)
@@ -131,8 +134,9 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
     from sensor_msgs.msg import JointState
 
     from gait_interfaces.action import ExecuteGait
-    from gait_interfaces.msg import FootPressure
-    from gait_sim_node.sim_node import FOOT_PRESSURE_QOS, SimNode, gait_to_trajectory
+    from gait_interfaces.msg import FootPressure, FootPressureSeries
+    from gait_sim_node.sim_node import (FOOT_PRESSURE_QOS, FOOT_PRESSURE_SERIES_QOS, SimNode,
+                                        gait_to_trajectory, stream_every)
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -149,14 +153,17 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
     def on_js(_msg):
         counts["js"] += 1
 
-    def on_fp(msg):
+    def on_fp(_msg):
         counts["fp"] += 1
-        if msg.run_end and msg.phase == FootPressure.PHASE_IDLE:
+
+    def on_series(msg):
+        if msg.last_in_trial:
             closed.set()
 
     if not external_subscriber and not no_subscriber:
         sub.create_subscription(JointState, "joint_states", on_js, qos_profile_sensor_data)
         sub.create_subscription(FootPressure, "foot_pressure", on_fp, FOOT_PRESSURE_QOS)
+        sub.create_subscription(FootPressureSeries, "foot_pressure_series", on_series, FOOT_PRESSURE_SERIES_QOS)
     client = ActionClient(sub, ExecuteGait, "execute_gait")
     executor = MultiThreadedExecutor(num_threads=4, context=ctx)
     executor.add_node(node)
@@ -192,7 +199,8 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
             closed.wait(30.0)         # count what the subscriber received, late ones included
             time.sleep(0.5)
         steps = executed_steps(node.runner, candidate, list(res.fell), list(res.fall_time))
-        n_published = steps // node.runner.nstep + 2 * res.runs + 1   # samples + run_end + close (at 100 Hz)
+        every = stream_every(float(publish_rate))
+        n_published = -(-(steps // node.runner.nstep) // every) if every else 0   # ~ stream samples
         return (steps / wall, steps * node.model.opt.timestep, steps, int(res.falls), counts["js"],
                 counts["fp"], n_published)
     finally:
@@ -267,9 +275,9 @@ def main(argv=None) -> int:
     for k, v in rates.items():
         print(f"{k:8s} {best[k]:9.0f} {float(np.median(v)):9.0f} {best[k] / best['bare']:6.3f} "
               f"{best[k] * dt:6.2f} {info['steps'][k]:6d} {info['falls'][k]!s:>5s}  {notes.get(k, '')}")
-    print(f"published per trial: {info['n_pub']} foot_pressure (100 Hz + run_end + close) at "
-          f"publish_rate {args.publish_rate:g} Hz; last round received: other process {info['ext'][0]} "
-          f"foot_pressure (reliable) + {info['ext'][1]} joint_states (best effort), same process "
+    print(f"published per trial: ~{info['n_pub']} foot_pressure at publish_rate {args.publish_rate:g} Hz "
+          f"+ {args.repetitions} foot_pressure_series; last round received: other process {info['ext'][0]} "
+          f"foot_pressure + {info['ext'][1]} joint_states (both best effort), same process "
           f"{info['inp'][0]} + {info['inp'][1]}")
     tr, nr = best["trial"] / best["bare"], best["node"] / best["bare"]
     print(f"targets: trial/bare = {tr:.3f} (>= 0.9: {'OK' if tr >= 0.9 else 'BELOW'}); "
