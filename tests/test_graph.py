@@ -62,7 +62,7 @@ def test_hill_climbing_through_the_graph_records_and_replays(graph):
 
     summary = summarize(res.bag_path)
     topics = {t.name: t.count for t in summary.topics}
-    for name in ("/joint_states", "/foot_pressure", "/stability_verdict", "/human_reference",
+    for name in ("/joint_states", "/foot_pressure", "/foot_pressure_series", "/stability_verdict", "/human_reference",
                  "/robot_gait", "/optimization_progress"):
         assert topics.get(name, 0) > 0, f"{name} missing from the bag: {topics}"
     verdicts = deserialize(res.bag_path, "/stability_verdict")
