@@ -70,17 +70,25 @@ class OptimizationRun:
                           forward_distance=[s for e in parts for s in e.forward_distance])
 
     def _verified_best(self, best, similarity: float):
-        """(alpha, similarity, Evaluation, note): the best accepted gait that passes ``_verify``,
-        trying up to ``VERIFY_CANDIDATES`` accepted gaits from the best down."""
+        """(alpha, similarity, Evaluation, note): the best accepted gait that passes ``_verify``.
+
+        Up to ``VERIFY_CANDIDATES`` of the accepted gaits are tried, best first, at ranks 0, 1, 2, 4,
+        8, ... down the list (neighbouring accepted gaits differ by one small step and tend to fail
+        together; the spacing reaches the earlier, more robust ones within few tries)."""
         tried = []     # (similarity, alpha, Evaluation)
         accepted = [(r.similarity, r.alpha) for r in reversed(self.history) if r.accepted]
-        queue = [(similarity, np.asarray(best, float))] + [(s, np.asarray(a, float)) for s, a in accepted]
-        seen = set()
-        for s, a in queue:
+        distinct, seen = [], set()
+        for s, a in [(similarity, np.asarray(best, float))] + [(s, np.asarray(a, float)) for s, a in accepted]:
             key = tuple(np.round(a, 9))
-            if key in seen:
-                continue
-            seen.add(key)
+            if key not in seen and s > 0:
+                seen.add(key)
+                distinct.append((s, a))
+        ranks = sorted({0, 1} | {2 ** k for k in range(1, 12)})
+        queue = [distinct[r] for r in ranks if r < len(distinct)]
+        if not queue:                     # nothing accepted: the result is the initial gait
+            zero = np.zeros_like(np.asarray(best, float))
+            return zero, 0.0, self._verify(zero), "no candidate was accepted; the initial gait"
+        for s, a in queue:
             ev = self._verify(a)
             tried.append((s, a, ev))
             if ev.stable:
