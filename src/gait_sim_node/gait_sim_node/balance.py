@@ -107,15 +107,6 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _rotvec(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (3,) of a rotation matrix, via MuJoCo's quaternion conversions."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, R.reshape(-1))
-    v = np.empty(3)
-    mujoco.mju_quat2Vel(v, q, 1.0)
-    return v
-
-
 class BalanceFilter:
     """The balance filter for one initial gait (the reference whose contacts and CoM are kept).
 
