@@ -41,6 +41,9 @@ Interface
     ``repetition`` (= k), ``phase`` (the runner's phase), the four sole forces [N] (LF, LB, RF,
     RB). ``run_end`` / ``fell`` are no longer set (always false): run and trial boundaries are
     in the series.
+    The runner calls the node back only on the samples a stream can publish (``sample_every`` =
+    gcd of the two decimations) and checks for falls in 25-sample blocks before it does, so the
+    streams leave in bursts of one block (0.25 s simulated) and never carry a sample after a fall.
 ``/robot_gait`` (trajectory_msgs/JointTrajectory, ABSOLUTE name, transient-local, reliable,
     depth 1) — published once at start-up: the initial gait's five cycles over the 21 walking
     joints, one point per control sample, ``time_from_start`` from 0. Every worker publishes the
@@ -319,7 +322,7 @@ class _StreamPublisher:
         self.rtf = 0.0
         self.base_time = 0.0          # node sim clock [s] at the start of the current run
         self.last_time = 0.0          # run time [s] of the last sample seen in the current run
-        self.count = 0                # samples seen in the current run
+        self.count = 0                # on_sample calls in the current run
         self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
         self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
 
@@ -327,6 +330,14 @@ class _StreamPublisher:
     def wants_samples(self) -> bool:
         """Whether the runner must call ``on_sample`` (a stream is on, or runs are paced)."""
         return bool(self.every_fp or self.every_js or self.rtf > 0.0)
+
+    @property
+    def sample_every(self) -> int:
+        """The runner's ``sample_every``: the gcd of the streams' decimations (every sample a
+        stream publishes is on its grid; 25 Hz streams at 100 Hz control: 4). Pacing alone
+        (``rtf`` > 0, no stream) keeps a call per control sample."""
+        ks = [k for k in (self.every_fp, self.every_js) if k > 0]
+        return math.gcd(*ks) if ks else 1
 
     def start_trial(self, trial_id: str, every_fp: int, every_js: int, rtf: float, sim_clock: float) -> None:
         """``every_fp`` / ``every_js``: publish every k-th control sample (0 = not at all);
@@ -348,9 +359,10 @@ class _StreamPublisher:
         return self.base_time + self.last_time
 
     def on_sample(self, s: trial_mod.Sample) -> None:
-        """TrialRunner callback, every control sample: publish the decimated streams, pace."""
-        i = self.count
-        self.count = i + 1
+        """TrialRunner callback (every ``sample_every``-th control sample and the run's last):
+        publish the decimated streams (control sample index i = 0, k, 2k, ... of the run), pace."""
+        i = s.index
+        self.count += 1
         self.last_time = s.time
         t = self.base_time + s.time
         if self.every_js and not i % self.every_js:
@@ -563,11 +575,13 @@ class SimNode(Node):
                     self._seed_count += 1
                 run_start = self._sim_clock
                 pub.start_run(k, run_start)
-                # Without a stream or pacing the runner needs no per-sample callback (it then
-                # checks for falls in blocks: the same outcome, less overhead).
+                # Without a stream or pacing the runner needs no callback (it then checks for
+                # falls in blocks: the same outcome, less overhead); with streams it calls back
+                # only on the samples a stream can publish (sample_every), and still checks in blocks.
                 on_sample = pub.on_sample if pub.wants_samples else None
                 runs = self.runner.run(candidate, repetitions=1, seed=seed, on_sample=on_sample,
-                                       should_stop=lambda: self._should_stop(goal_handle))
+                                       should_stop=lambda: self._should_stop(goal_handle),
+                                       sample_every=pub.sample_every)
                 if not runs:                       # interrupted within the run: no outcome
                     self._sim_clock = max(self._sim_clock, pub.run_clock())
                     break

@@ -194,7 +194,8 @@ class Sample:
     """One control sample of a run, passed to ``on_sample`` (for publishing).
 
     qpos, qvel, torque: (25,) in ``joint_names`` order [rad, rad/s, N·m];
-    pressures: (4,) [N] in order LF, LB, RF, RB; time: s since the run started (sim time).
+    pressures: (4,) [N] in order LF, LB, RF, RB; time: s since the run started (sim time), i.e.
+    (index + 1) / control_rate; index: the control sample's 0-based index within the run.
     """
 
     repetition: int
@@ -205,6 +206,7 @@ class Sample:
     qvel: np.ndarray
     torque: np.ndarray
     pressures: np.ndarray
+    index: int = -1
 
 
 @dataclass
@@ -308,6 +310,17 @@ def clip_to_limits(model: mujoco.MjModel, gait: Gait) -> Gait:
     blending toward data that leaves the robot's range, e.g. a human knee at -5 deg)."""
     lim = joint_limits(model, gait.joint_names)
     return dataclasses.replace(gait, positions=np.clip(gait.positions, lim[:, 0], lim[:, 1]))
+
+
+def check_sample_every(sample_every) -> int:
+    """``sample_every`` of ``TrialRunner.run`` as an int; ``ValueError`` unless an integer >= 1."""
+    if isinstance(sample_every, (bool, np.bool_)) or not isinstance(sample_every, (int, np.integer)):
+        raise ValueError(f"sample_every must be an integer >= 1 (call on_sample every k-th control "
+                         f"sample), got {sample_every!r}")
+    if sample_every < 1:
+        raise ValueError(f"sample_every must be >= 1 (call on_sample every k-th control sample), "
+                         f"got {sample_every}")
+    return int(sample_every)
 
 
 def _smooth(s: np.ndarray) -> np.ndarray:
@@ -617,19 +630,28 @@ class TrialRunner:
 
     def run(self, candidate: Gait, repetitions: int = 5, seed: int = 0,
             on_sample: Optional[Callable[[Sample], None]] = None,
-            should_stop: Optional[Callable[[], bool]] = None) -> list[RunOutcome]:
+            should_stop: Optional[Callable[[], bool]] = None,
+            sample_every: int = 1) -> list[RunOutcome]:
         """Execute ``candidate`` ``repetitions`` times (noise seeded by (seed, repetition)).
 
-        on_sample(Sample) is called after every control sample; should_stop() is polled every
-        10 control samples and, when it returns True, the current run is abandoned and the runs
-        completed so far are returned. Raises ``ValueError`` for an invalid candidate.
+        on_sample(Sample) is called for every ``sample_every``-th control sample of a run
+        (indices 0, k, 2k, ...) and for the run's last sample (index N - 1); the default 1 =
+        after every control sample. A run that falls ends at its fall sample: on_sample never
+        sees a sample after it (with k = 1 it sees the fall sample itself; with k > 1 the grid
+        samples up to and including it). With k > 1 the calls for a block of
+        ``FALL_CHECK_EVERY`` samples are made after that block has been checked for a fall
+        (vectorised, as without a callback), so they lag the simulation by < 1 block; the
+        outcome is the same for every k. should_stop() is polled every 10 control samples and,
+        when it returns True, the current run is abandoned and the runs completed so far are
+        returned. Raises ``ValueError`` for an invalid candidate or ``sample_every``.
         """
+        sample_every = check_sample_every(sample_every)
         validate_gait(self.model, candidate, self.control_rate)
         outcomes = []
         try:
             for rep in range(int(repetitions)):
                 rng = np.random.default_rng([int(seed), rep])
-                out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop)
+                out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop, sample_every)
                 if out is None:
                     break
                 outcomes.append(out)
@@ -644,8 +666,8 @@ class TrialRunner:
         m.actuator_gainprm[:, 0] = self._gain0
         m.actuator_biasprm[:, :3] = self._bias0
 
-    def _run_once(self, candidate: Gait, rng, rep: int, seed: int, on_sample, should_stop
-                  ) -> Optional[RunOutcome]:
+    def _run_once(self, candidate: Gait, rng, rep: int, seed: int, on_sample, should_stop,
+                  sample_every: int = 1) -> Optional[RunOutcome]:
         m, d = self.model, self.data
         targets, phase, cand = self.schedule(candidate, rng)
         stab = self.stabilizer
@@ -664,9 +686,37 @@ class TrialRunner:
         # blocks of ``FALL_CHECK_EVERY`` samples. A fall is therefore located at its exact sample,
         # and at most FALL_CHECK_EVERY - 1 samples are simulated after it (then discarded).
         rec = np.empty((N, m.nsensordata))
-        # with a per-sample callback (the node publishes) check every sample, so nothing after a
-        # fall is ever published
-        block = 1 if on_sample is not None else self.FALL_CHECK_EVERY
+        # With a callback at every sample (sample_every = 1) check every sample before the next
+        # one, so nothing after a fall is ever passed on. With sample_every = k > 1 the state of
+        # every k-th sample (and of the last) is captured into per-run buffers and handed to
+        # on_sample only after its block has been checked for a fall (blocks stay vectorised).
+        every = check_sample_every(sample_every) if on_sample is not None else 0
+        inline = every == 1
+        buffered = every > 1
+        block = 1 if inline else self.FALL_CHECK_EVERY
+        last = N - 1
+        if buffered:
+            n_slots = last // every + 2
+            b_q = np.empty((n_slots, len(self.qadr)))
+            b_v = np.empty((n_slots, len(self.vadr)))
+            b_f = np.empty((n_slots, len(act)))
+            b_i = np.empty(n_slots, dtype=np.int64)
+            qadr, vadr = self.qadr, self.vadr
+            qpos, qvel, afrc = d.qpos, d.qvel, d.actuator_force
+            take = np.take
+            padr, names = self.padr, self.joint_names
+            cap = [0, 0]          # slots captured, slots delivered
+            nxt = 0               # next sample index on the grid
+
+            def deliver(upto: int) -> None:
+                """Call on_sample for the captured samples with index <= upto, in order."""
+                j, n = cap[1], cap[0]
+                while j < n and b_i[j] <= upto:
+                    i_ = int(b_i[j])
+                    on_sample(Sample(rep, int(phase[i_]), (i_ + 1) * dt_c, names, b_q[j], b_v[j], b_f[j],
+                                     rec[i_, padr], i_))
+                    j += 1
+                cap[1] = j
         fell, fall_time, reason = False, float("nan"), ""
         n_done = N
         step = mujoco.mj_step
@@ -694,19 +744,35 @@ class TrialRunner:
                 np.clip(ctrl, lo, hi, out=ctrl)
             step(m, d, nstep=nstep)
             rec[i] = sensordata
-            if on_sample is not None:
+            if inline:
                 on_sample(Sample(rep, int(phase[i]), (i + 1) * dt_c, self.joint_names,
                                  d.qpos[self.qadr].copy(), d.qvel[self.vadr].copy(),
-                                 d.actuator_force[act].copy(), sensordata[self.padr].copy()))
+                                 d.actuator_force[act].copy(), sensordata[self.padr].copy(), i))
+            elif buffered and (i == nxt or i == last):
+                c = cap[0]
+                take(qpos, qadr, out=b_q[c])
+                take(qvel, vadr, out=b_v[c])
+                take(afrc, act, out=b_f[c])
+                b_i[c] = i
+                cap[0] = c + 1
+                if i == nxt:
+                    nxt += every
             if i - i0 + 1 == block or i == N - 1:
                 k, why = self._first_fall(rec[i0:i + 1])
                 if k >= 0:
                     fell, reason = True, why
                     n_done = i0 + k + 1                 # samples up to and including the fall
                     fall_time = n_done * dt_c
+                    if buffered:
+                        deliver(n_done - 1)
                     break
+                if buffered:
+                    deliver(i)
                 i0 = i + 1
             if should_stop is not None and i % 10 == 9 and should_stop():
+                if buffered:             # pass on what ran before the stop (up to a fall)
+                    k, _ = self._first_fall(rec[i0:i + 1])
+                    deliver(i if k < 0 else i0 + k)
                 return None
         sd = rec[:n_done]
         press = sd[:, self.padr]

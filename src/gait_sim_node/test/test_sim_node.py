@@ -25,8 +25,9 @@ from gait_interfaces.action import ExecuteGait
 from gait_interfaces.msg import FootPressure, FootPressureSeries
 from gait_sim_node import model as model_mod
 from gait_sim_node import trial as trial_mod
-from gait_sim_node.sim_node import (FOOT_PRESSURE_SERIES_QOS, ROBOT_GAIT_QOS, SimNode, gait_to_trajectory,
-                                    outcome_to_series, scaled_noise, stream_every, trajectory_to_gait)
+from gait_sim_node.sim_node import (FOOT_PRESSURE_SERIES_QOS, ROBOT_GAIT_QOS, SimNode, _StreamPublisher,
+                                    gait_to_trajectory, outcome_to_series, scaled_noise, stream_every,
+                                    trajectory_to_gait)
 
 #: A best-effort reader (matches the sensor-data writer) deep enough that, in one process,
 #: no sample of a burst is dropped from its history before the test's callback runs.
@@ -415,3 +416,56 @@ def test_real_walk_csv_as_initial_gait(ros_context, executor, spin, shared_dir):
     assert not handle.accepted and "wrong length" in node.last_rejection
     node.destroy_node()
     client.node.destroy_node()
+
+
+class _FakePublisher:
+    """Records (stamp, content) of every message published (the publisher reuses its messages)."""
+
+    def __init__(self):
+        self.got = []
+
+    def publish(self, msg):
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if isinstance(msg, JointState):
+            self.got.append((stamp, tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)))
+        else:
+            self.got.append((stamp, msg.trial_id, msg.repetition, msg.phase, msg.left_front,
+                             msg.left_back, msg.right_front, msg.right_back))
+
+
+def _streams(runner, every_fp, every_js, sample_every):
+    """What _StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every."""
+    class Node:
+        _js_pub, _fp_pub = _FakePublisher(), _FakePublisher()
+    node = Node()
+    pub = _StreamPublisher(node, runner.joint_names)
+    pub.start_trial("t", every_fp, every_js, 0.0, 0.0)
+    pub.start_run(0, 12.5)
+    if sample_every is None:
+        sample_every = pub.sample_every
+    runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=2, on_sample=pub.on_sample,
+               sample_every=sample_every)
+    return node._fp_pub.got, node._js_pub.got, pub
+
+
+@pytest.mark.parametrize("every_fp,every_js,k", [(4, 4, 4), (4, 10, 2), (0, 4, 4), (5, 0, 5), (3, 2, 1)])
+def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(every_fp, every_js, k):
+    runner = trial_mod.TrialRunner()
+    fp1, js1, _ = _streams(runner, every_fp, every_js, 1)          # a callback at every sample
+    fp, js, pub = _streams(runner, every_fp, every_js, None)       # the node's sample_every
+    assert pub.sample_every == k
+    assert fp == fp1 and js == js1                                 # same stamps, same content
+    n = len(runner.schedule(runner.initial_gait.repeat(2))[0])
+    assert len(fp) == (math.ceil(n / every_fp) if every_fp else 0)
+    assert len(js) == (math.ceil(n / every_js) if every_js else 0)
+    assert pub.last_time == n / runner.control_rate                # the run's last sample was seen
+    if fp:   # the first sample is published, stamped run start + 10 ms
+        assert fp[0][0] == (12, 510_000_000)
+
+
+def test_stream_publisher_without_streams_wants_no_samples_unless_paced():
+    pub = _StreamPublisher(None, model_mod.ALL_JOINTS)
+    pub.start_trial("t", 0, 0, 0.0, 0.0)
+    assert not pub.wants_samples
+    pub.start_trial("t", 0, 0, 2.0, 0.0)
+    assert pub.wants_samples and pub.sample_every == 1            # pacing alone: every sample

@@ -265,3 +265,81 @@ def test_stabilizer_names_and_gains_are_checked():
         trial.stabilizer_config("hip")
     with pytest.raises(ValueError, match="gains"):
         trial.StabilizerConfig(k_p=-1.0)
+
+
+# ------------------------------------------------------------------ sample_every
+def _collapsed_knee_runner():
+    model = load_model()
+    for name in ("lleg_joint_4", "rleg_joint_4"):
+        a = model.actuator(name).id
+        model.actuator_gainprm[a, 0] = 0.0      # knee servos without position gain: falls in < 1 s
+        model.actuator_biasprm[a, 1] = 0.0
+    return TrialRunner(model=model)
+
+
+@pytest.mark.parametrize("k", [2, 4, 7])
+def test_sample_every_calls_back_every_kth_sample_with_its_exact_state(runner, k):
+    cand = runner.initial_gait.repeat(2)
+    every, sparse = [], []
+    ref = runner.run(cand, repetitions=1, seed=4, on_sample=every.append)[0]
+    out = runner.run(cand, repetitions=1, seed=4, on_sample=sparse.append, sample_every=k)[0]
+    n = len(ref.torso)
+    assert not ref.fell and len(every) == n
+    assert [s.index for s in every] == list(range(n))
+    want = sorted(set(range(0, n, k)) | {n - 1})            # every k-th sample and the last
+    assert [s.index for s in sparse] == want
+    dt = 1.0 / runner.control_rate
+    for s in sparse:
+        full = every[s.index]
+        assert s.time == full.time == (s.index + 1) * dt
+        assert s.repetition == 0 and s.phase == full.phase
+        for f in ("qpos", "qvel", "torque", "pressures"):
+            assert np.array_equal(getattr(s, f), getattr(full, f)), f
+    # the callback does not change the outcome
+    assert np.array_equal(out.pressures, ref.pressures) and np.array_equal(out.torso, ref.torso)
+    assert out.lateral_swing == ref.lateral_swing and out.n_cycles == ref.n_cycles
+
+
+@pytest.mark.parametrize("k", [1, 4])
+def test_no_sample_after_a_fall_reaches_on_sample(k):
+    r = _collapsed_knee_runner()
+    seen = []
+    out = r.run(r.initial_gait.repeat(5), repetitions=2, seed=0, on_sample=seen.append, sample_every=k)
+    assert all(o.fell for o in out)
+    for rep, o in enumerate(out):
+        n_done = round(o.fall_time * r.control_rate)          # samples up to and including the fall
+        assert n_done == len(o.torso)
+        idx = [s.index for s in seen if s.repetition == rep]
+        assert idx == list(range(0, n_done, k))                # nothing after the fall sample
+        assert max(s.time for s in seen if s.repetition == rep) <= o.fall_time + 1e-12
+
+
+def test_outcomes_are_identical_for_sample_every_1_and_4(runner):
+    cand = runner.initial_gait.repeat(3)
+    for r, c in ((runner, cand), (_collapsed_knee_runner(), None)):
+        c = c if c is not None else r.initial_gait.repeat(5)
+        outs = {k: r.run(c, repetitions=2, seed=9, on_sample=lambda s: None, sample_every=k) for k in (1, 4)}
+        outs[None] = r.run(c, repetitions=2, seed=9)                # no callback at all
+        for a, b in zip(outs[1], outs[4]):
+            for x in (b, outs[None][a.repetition]):
+                assert np.array_equal(x.pressures, a.pressures) and np.array_equal(x.torso, a.torso)
+                assert x.fell == a.fell and x.fall_reason == a.fall_reason
+                assert x.fall_time == a.fall_time or (np.isnan(x.fall_time) and np.isnan(a.fall_time))
+                assert x.n_cycles == a.n_cycles
+
+
+def test_should_stop_with_sample_every_passes_on_what_ran(runner):
+    seen, polls = [], []
+
+    def stop():
+        polls.append(1)
+        return len(polls) >= 30           # 300 control samples into the run
+    assert runner.run(runner.initial_gait.repeat(2), repetitions=2, seed=1, on_sample=seen.append,
+                      should_stop=stop, sample_every=4) == []
+    assert [s.index for s in seen] == list(range(0, 300, 4))
+
+
+@pytest.mark.parametrize("bad", [0, -4, 2.5, True, "4", None])
+def test_sample_every_is_validated(runner, bad):
+    with pytest.raises(ValueError, match="sample_every"):
+        runner.run(runner.initial_gait, repetitions=1, on_sample=lambda s: None, sample_every=bad)
