@@ -35,7 +35,7 @@ def offline(problem, gait, alphas, repetitions, workers):
         return len(alphas) / (time.perf_counter() - t), out
 
 
-def through_graph(alphas, repetitions, workers):
+def through_graph(alphas, repetitions, workers, rates=()):
     import rclpy
     from rclpy.context import Context
 
@@ -45,7 +45,7 @@ def through_graph(alphas, repetitions, workers):
     ctx = Context()
     rclpy.init(context=ctx)
     bag_dir = tempfile.mkdtemp(prefix="bench_graph_")
-    args = build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir])
+    args = build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir, *rates])
     nodes = make_nodes(args, context=ctx)
     optimizer = nodes[-1]
     runner = GraphExecutors(nodes).start()
@@ -74,7 +74,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--evaluations", type=int, default=8)
     p.add_argument("--repetitions", type=int, default=5)
+    p.add_argument("--publish-rate", type=float, default=None,
+                   help="graph's --publish-rate (Hz sim time; 0 = no streams); default the graph's (25)")
+    p.add_argument("--joint-states-rate", type=float, default=None,
+                   help="graph's --joint-states-rate (Hz; 0 = --publish-rate); default the graph's (25)")
     args = p.parse_args()
+    rates_args = []
+    if args.publish_rate is not None:
+        rates_args += ["--publish-rate", str(args.publish_rate)]
+    if args.joint_states_rate is not None:
+        rates_args += ["--joint-states-rate", str(args.joint_states_rate)]
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
     from gait_optimizer_node.experiment import load_problem
     problem, gait = load_problem([], 5)
@@ -82,9 +91,10 @@ def main() -> None:
     rates = {}
     rates["offline-1"], s_off = offline(problem, gait, alphas, args.repetitions, 1)
     rates["offline-2"], _ = offline(problem, gait, alphas, args.repetitions, 2)
-    rates["graph-1"], s_g1 = through_graph(alphas, args.repetitions, 1)
-    rates["graph-2"], s_g2 = through_graph(alphas, args.repetitions, 2)
-    print(f"\n{args.evaluations} candidates x {args.repetitions} runs each "
+    rates["graph-1"], s_g1 = through_graph(alphas, args.repetitions, 1, rates_args)
+    rates["graph-2"], s_g2 = through_graph(alphas, args.repetitions, 2, rates_args)
+    print(f"\n{args.evaluations} candidates x {args.repetitions} runs each, graph streams "
+          f"{' '.join(rates_args) or 'at the graph defaults'} "
           f"(stable offline: {sum(s_off)}, graph-1: {sum(s_g1)}, graph-2: {sum(s_g2)})")
     for k, v in rates.items():
         print(f"  {k:10s} {v:6.3f} evaluations/s")
