@@ -56,9 +56,9 @@ class GraphExecutors:
     """Spin each node of the graph with an executor of its own, each in its own thread.
 
     Why not one executor for all: rclpy's MultiThreadedExecutor costs about 1-2 ms of GIL time
-    per callback with many entities, and every sample of /foot_pressure and /joint_states is one
-    callback of the recorder (the monitor takes one per run, from /foot_pressure_series), so one
-    shared executor slows the whole graph. A SingleThreadedExecutor per streaming node keeps
+    per callback with many entities (the recorder drains /foot_pressure and /joint_states from a
+    timer instead of one callback per sample, the monitor takes one per run, from
+    /foot_pressure_series), so one shared executor slows the whole graph. A SingleThreadedExecutor per node keeps
     each wait set small; the nodes whose action callbacks block get a MultiThreadedExecutor of
     three threads.
     """

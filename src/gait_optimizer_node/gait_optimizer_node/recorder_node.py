@@ -9,12 +9,22 @@ crash-safe :class:`~gait_optimizer_node.recording.BagRecorder`. The latched topi
 messages are written when a recording starts, so every bag is self-contained.
 
 A node of its own (not subscriptions of the optimizer) so that the graph can spin it in a
-lean single-threaded executor: it takes one callback per published stream sample.
+lean single-threaded executor. The per-sample streams (``<ns>/foot_pressure``,
+``<ns>/joint_states``) are not dispatched one executor callback per message: rclpy's executor
+costs a few hundred microseconds of GIL time per callback, which at 25 Hz per stream made the
+recorder the graph's largest cost (measured with benchmarks/bench_graph.py: 0.39 evaluations/s
+with the stream callbacks vs 1.02 without the subscriptions). Their subscriptions live on a
+helper node that no executor spins, and a timer of the recorder drains them every
+``STREAM_DRAIN_PERIOD_S`` (every queued message taken in one go; the bag stamp is the
+middleware's receive time). ``rclpy.experimental.EventsExecutor`` (rclpy 7.1, Jazzy) was tried
+instead and does not work here: a publish in the same process deadlocks, and a subscription fed
+from another process never fires.
 """
 from __future__ import annotations
 
 import pathlib
 import threading
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -24,13 +34,23 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
 
+def _type_name(cls) -> str:
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def _never_called(_data) -> None:   # the stream subscriptions are drained, never dispatched
+    pass
+
+
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 EVENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: The series as gait_sim_node publishes it (reliable: the bag holds every run's full series).
 SERIES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-# Best effort + deep queue: compatible with any publisher, drops nothing in a burst.
+# Best effort + deep queue: compatible with any publisher, drops nothing in a burst (or between drains).
 STREAM_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+#: s (wall) between two drains of the stream subscriptions.
+STREAM_DRAIN_PERIOD_S = 0.05
 
 
 class RunRecorder(Node):
@@ -48,16 +68,23 @@ class RunRecorder(Node):
                   ("/optimization_progress", OptimizationProgress, EVENT_QOS),
                   ("/robot_gait", JointTrajectory, LATCHED_QOS),
                   ("/human_reference", JointTrajectory, LATCHED_QOS)]
+        streams = []
         for ns in namespaces:
             topics.append((f"{ns}/foot_pressure_series", FootPressureSeries, SERIES_QOS))
-            topics.append((f"{ns}/foot_pressure", FootPressure, STREAM_QOS))
+            streams.append((f"{ns}/foot_pressure", FootPressure, STREAM_QOS))
             if self.get_parameter("record_joint_states").value:
-                topics.append((f"{ns}/joint_states", JointState, STREAM_QOS))
+                streams.append((f"{ns}/joint_states", JointState, STREAM_QOS))
         for topic, cls, qos in topics:
-            type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
-            self.create_subscription(cls, topic, lambda data, t=topic, ty=type_name: self._on_message(t, ty, data),
+            self.create_subscription(cls, topic, lambda data, t=topic, ty=_type_name(cls): self._on_message(t, ty, data),
                                      qos, raw=True)
-        self.recorded_topics = [t for t, _, _ in topics]
+        # the streams: subscriptions of a helper node that is never spun, drained by a timer
+        self._stream_node = Node(f"{self.get_name()}_streams", context=self.context,
+                                 start_parameter_services=False)
+        self._drain_lock = threading.Lock()
+        self._streams = [(self._stream_node.create_subscription(cls, topic, _never_called, qos, raw=True),
+                          topic, _type_name(cls)) for topic, cls, qos in streams]
+        self.create_timer(STREAM_DRAIN_PERIOD_S, self.drain_streams)
+        self.recorded_topics = [t for t, _, _ in topics] + [t for t, _, _ in streams]
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if topic in ("/robot_gait", "/human_reference"):
@@ -71,6 +98,33 @@ class RunRecorder(Node):
         except Exception as exc:  # a recording problem must not take the executor down
             self.get_logger().error(f"recording {topic} failed: {exc}", throttle_duration_sec=5.0)
 
+    def drain_streams(self) -> int:
+        """Take every queued stream message and write it to the open bag (dropped when none is
+        open); returns the number taken."""
+        n = 0
+        with self._drain_lock:
+            recorder = self._recorder
+            for sub, topic, msgtype in self._streams:
+                while True:
+                    try:
+                        with sub.handle:
+                            got = sub.handle.take_message(sub.msg_type, True)
+                    except Exception:   # destroyed (shutdown): nothing more to take
+                        break
+                    if got is None:
+                        break
+                    n += 1
+                    if recorder is None:
+                        continue
+                    data, info = got
+                    stamp = int(info.get("received_timestamp", 0)) if isinstance(info, dict) else 0
+                    try:
+                        recorder.write(topic, msgtype, data, stamp if stamp > 0 else time.time_ns())
+                    except Exception as exc:  # a recording problem must not take the executor down
+                        self.get_logger().error(f"recording {topic} failed: {exc}", throttle_duration_sec=5.0)
+                        break
+        return n
+
     @property
     def recording(self) -> bool:
         return self._recorder is not None
@@ -79,6 +133,7 @@ class RunRecorder(Node):
         """Open a new bag at ``path`` (must not exist) and start writing into it."""
         from gait_optimizer_node.recording import BagRecorder
         self.stop()
+        self.drain_streams()            # stream samples from before the recording are not its own
         recorder = BagRecorder(path)
         stamp = self.get_clock().now().nanoseconds
         with self._lock:
@@ -91,7 +146,17 @@ class RunRecorder(Node):
 
     def stop(self) -> None:
         """Finalise the open bag (idempotent)."""
-        recorder, self._recorder = self._recorder, None
+        self.drain_streams()            # what has arrived up to now still belongs to this bag
+        with self._drain_lock:
+            recorder, self._recorder = self._recorder, None
         if recorder is not None:
             recorder.close()
             self.get_logger().info(f"bag closed: {recorder.path} ({recorder.message_count} messages)")
+
+    def destroy_node(self) -> None:
+        """Close an open bag, then destroy the helper node of the stream subscriptions and this node."""
+        self.stop()
+        with self._drain_lock:
+            self._streams = []
+            self._stream_node.destroy_node()
+        super().destroy_node()

@@ -1,0 +1,45 @@
+"""RunRecorder: the drained per-sample streams land in the bag, in order, only while recording."""
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from gait_interfaces.msg import FootPressure, StabilityVerdict
+from gait_optimizer_node.recorder_node import EVENT_QOS, RunRecorder
+from gait_optimizer_node.recording import deserialize, summarize
+
+
+def test_streams_are_drained_into_the_bag_in_order(ros_context, spin, tmp_path):
+    rec = RunRecorder(context=ros_context)
+    src = rclpy.create_node("stream_source", context=ros_context)
+    fp_pub = src.create_publisher(FootPressure, "/foot_pressure", qos_profile_sensor_data)
+    js_pub = src.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+    v_pub = src.create_publisher(StabilityVerdict, "/stability_verdict", EVENT_QOS)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(rec)
+    try:
+        assert spin(ex, lambda: fp_pub.get_subscription_count() >= 1 and js_pub.get_subscription_count() >= 1
+                    and v_pub.get_subscription_count() >= 1, 10.0)
+        fp_pub.publish(FootPressure(trial_id="before"))          # not recorded: no bag open
+        spin(ex, lambda: False, 0.2)
+        path = rec.start(tmp_path / "bag")
+        n = 600                                                   # a burst, faster than the drain period
+        for i in range(n):
+            fp_pub.publish(FootPressure(trial_id="t", repetition=0, left_front=float(i)))
+            js_pub.publish(JointState(name=["a"], position=[float(i)]))
+        v_pub.publish(StabilityVerdict(trial_id="t", repetition=-1))
+        assert spin(ex, lambda: rec._recorder.message_count >= 2 * n + 1, 10.0)
+        rec.stop()
+        fp_pub.publish(FootPressure(trial_id="after"))            # not recorded: bag closed
+        spin(ex, lambda: False, 0.2)
+    finally:
+        ex.shutdown()
+        src.destroy_node()
+        rec.destroy_node()
+    counts = {t.name: t.count for t in summarize(path).topics}
+    assert counts["/foot_pressure"] == n and counts["/joint_states"] == n and counts["/stability_verdict"] == 1
+    fps = deserialize(path, "/foot_pressure")
+    assert [m.left_front for m in fps] == [float(i) for i in range(n)]      # all, in order
+    assert {m.trial_id for m in fps} == {"t"}
+    assert [m.position[0] for m in deserialize(path, "/joint_states")] == [float(i) for i in range(n)]
