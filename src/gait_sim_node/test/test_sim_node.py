@@ -172,6 +172,7 @@ def test_short_trial_streams_topics_and_returns_result(ros_context, executor, sp
         t0 = _t(m.run_start)
         steps = (np.array([_t(s.header.stamp) for s in samples]) - t0) / 0.01
         np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+        steps = np.round(steps)                            # stamps are ns: whole steps up to rounding
         assert steps.min() >= 1 and steps.max() <= expected
         by_step = {int(round(t / 0.01)): row for t, row in zip(
             m.stamps, np.column_stack([m.left_front, m.left_back, m.right_front, m.right_back]))}
