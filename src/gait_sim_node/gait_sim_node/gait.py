@@ -6,6 +6,7 @@ HOAP-2 names (``gait_sim_node.model.ALL_JOINTS``); positive directions as in HOA
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 import pathlib
@@ -14,7 +15,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .model import WALKING_JOINTS
+from .model import ALL_JOINTS, WALKING_JOINTS
 
 #: Leg segment lengths of the HOAP-2 [m]: hip centre -> knee, knee -> ankle (HOAP2_SPEC.md §2).
 THIGH = 0.100
@@ -268,6 +269,10 @@ def cpg_gait(params: CPGParams = CPGParams(), n_cycles: int = 5, control_rate: f
                 source=f"cpg {dataclasses.asdict(params)}")
 
 
+#: First header field of a trajectory CSV (``write_trajectory_csv`` / ``read_trajectory_csv``).
+CSV_TIME_FIELD = "time_s"
+
+
 def write_trajectory_csv(path: str | pathlib.Path, joint_names: Sequence[str], times: np.ndarray,
                          positions: np.ndarray) -> None:
     """Write a trajectory as CSV: header ``time_s,<joint names>``, one row per sample; times (T,) in
@@ -275,7 +280,58 @@ def write_trajectory_csv(path: str | pathlib.Path, joint_names: Sequence[str], t
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     table = np.column_stack([np.asarray(times, float), np.asarray(positions, float)])
-    np.savetxt(path, table, delimiter=",", fmt="%.9g", header="time_s," + ",".join(joint_names), comments="")
+    np.savetxt(path, table, delimiter=",", fmt="%.9g", header=CSV_TIME_FIELD + "," + ",".join(joint_names), comments="")
+
+
+def is_trajectory_csv(path) -> bool:
+    """True if the file's first header field is ``time_s`` (a gait CSV); a HOAP-2 motion file
+    starts with its numeric sampling period instead."""
+    with open(path, "r", newline="", encoding="utf-8-sig") as fh:
+        first = fh.readline()
+    return first.split(",", 1)[0].strip() == CSV_TIME_FIELD
+
+
+def read_trajectory_csv(path: str | pathlib.Path) -> tuple[list[str], np.ndarray]:
+    """(joint names (J,), table (T, 1 + J) float: time [s], angles [rad]) of a gait CSV, the format
+    ``write_trajectory_csv`` writes.
+
+    Raises ValueError naming the file, line and problem: header not ``time_s,...``, no / empty /
+    unknown / duplicate joint names, ragged rows, non-numeric or non-finite values, < 2 rows."""
+    path = pathlib.Path(path)
+    with open(path, "r", newline="", encoding="utf-8-sig") as fh:
+        # blank lines (e.g. a trailing newline pair) are not samples
+        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1) if any(f.strip() for f in r)]
+    if not rows or rows[0][1][0].strip() != CSV_TIME_FIELD:
+        raise ValueError(f"{path}: not a gait CSV: the header must start with '{CSV_TIME_FIELD},'")
+    header = [h.strip() for h in rows[0][1]]
+    names = header[1:]
+    if not names:
+        raise ValueError(f"{path}: the header has no joint columns after '{CSV_TIME_FIELD}'")
+    if "" in names:
+        raise ValueError(f"{path}: empty joint name in header column {names.index('') + 2}")
+    unknown = [n for n in names if n not in ALL_JOINTS]
+    if unknown:
+        raise ValueError(f"{path}: unknown joint name(s) in header: {', '.join(unknown)} "
+                         f"(expected HOAP-2 names such as lleg_joint_4)")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{path}: duplicate joint name(s) in header: {', '.join(dup)}")
+    table = np.empty((len(rows) - 1, len(header)))
+    for i, (lineno, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise ValueError(f"{path}:{lineno}: ragged row: {len(row)} fields, the header has {len(header)}")
+        for j, text in enumerate(row):
+            try:
+                table[i, j] = float(text)
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: {header[j]} is not a number: {text.strip()!r}") from None
+        bad = ~np.isfinite(table[i])
+        if bad.any():
+            cols = ", ".join(header[j] for j in np.nonzero(bad)[0])
+            raise ValueError(f"{path}:{lineno}: NaN/inf in {cols}")
+    if len(table) < 2:
+        raise ValueError(f"{path}: {len(table)} data row(s); a gait CSV needs at least 2")
+    return names, table
 
 
 # ----------------------------------------------------------------------------------------------

@@ -44,7 +44,6 @@ import os
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import pathlib  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
@@ -62,7 +61,6 @@ if TYPE_CHECKING:   # imported lazily at run time: ``--help`` should not load Mu
 DEFAULT_OUT = pathlib.Path("out") / "render"
 PHASE_NAMES = {0: "standing", 1: "blend in", 2: "gait", 3: "blend out"}
 #: First header field of a gait CSV (a HOAP-2 motion file starts with a number instead).
-CSV_TIME_FIELD = "time_s"
 
 
 @dataclass
@@ -96,59 +94,21 @@ class ComparisonResult(RenderResult):
     outcomes: tuple = ()
 
 
+def offscreen_gl_missing() -> str:
+    """'' if the offscreen GL backend of ``MUJOCO_GL`` (osmesa by default) looks installed, else
+    what is missing (for a clear skip or error before MuJoCo fails deep inside the renderer)."""
+    import ctypes.util
+    backend = os.environ.get("MUJOCO_GL", "osmesa")
+    if backend == "osmesa" and ctypes.util.find_library("OSMesa") is None:
+        return "MUJOCO_GL=osmesa but libOSMesa is not installed (apt-get install libosmesa6)"
+    if backend == "egl" and ctypes.util.find_library("EGL") is None:
+        return "MUJOCO_GL=egl but libEGL is not installed"
+    return ""
+
+
 # ----------------------------------------------------------------------------------------------
 # Loading gaits
 # ----------------------------------------------------------------------------------------------
-
-def is_trajectory_csv(path) -> bool:
-    """True if the file's first header field is ``time_s`` (a gait CSV); a HOAP-2 motion file
-    starts with its numeric sampling period instead."""
-    with open(path, "r", newline="", encoding="utf-8-sig") as fh:
-        first = fh.readline()
-    return first.split(",", 1)[0].strip() == CSV_TIME_FIELD
-
-
-def _read_csv_table(path: pathlib.Path) -> tuple[list[str], np.ndarray]:
-    """(joint names (J,), table (T, 1 + J) float: time [s], angles [rad]) of a gait CSV.
-
-    Raises ValueError naming the file, line and problem: header not ``time_s,...``, no / empty /
-    unknown / duplicate joint names, ragged rows, non-numeric or non-finite values, < 2 rows."""
-    from gait_sim_node.model import ALL_JOINTS
-    with open(path, "r", newline="", encoding="utf-8-sig") as fh:
-        # blank lines (e.g. a trailing newline pair) are not samples
-        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1) if any(f.strip() for f in r)]
-    if not rows or rows[0][1][0].strip() != CSV_TIME_FIELD:
-        raise ValueError(f"{path}: not a gait CSV: the header must start with '{CSV_TIME_FIELD},'")
-    header = [h.strip() for h in rows[0][1]]
-    names = header[1:]
-    if not names:
-        raise ValueError(f"{path}: the header has no joint columns after '{CSV_TIME_FIELD}'")
-    if "" in names:
-        raise ValueError(f"{path}: empty joint name in header column {names.index('') + 2}")
-    unknown = [n for n in names if n not in ALL_JOINTS]
-    if unknown:
-        raise ValueError(f"{path}: unknown joint name(s) in header: {', '.join(unknown)} "
-                         f"(expected HOAP-2 names such as lleg_joint_4)")
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ValueError(f"{path}: duplicate joint name(s) in header: {', '.join(dup)}")
-    table = np.empty((len(rows) - 1, len(header)))
-    for i, (lineno, row) in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise ValueError(f"{path}:{lineno}: ragged row: {len(row)} fields, the header has {len(header)}")
-        for j, text in enumerate(row):
-            try:
-                table[i, j] = float(text)
-            except ValueError:
-                raise ValueError(f"{path}:{lineno}: {header[j]} is not a number: {text.strip()!r}") from None
-        bad = ~np.isfinite(table[i])
-        if bad.any():
-            cols = ", ".join(header[j] for j in np.nonzero(bad)[0])
-            raise ValueError(f"{path}:{lineno}: NaN/inf in {cols}")
-    if len(table) < 2:
-        raise ValueError(f"{path}: {len(table)} data row(s); a gait CSV needs at least 2")
-    return names, table
-
 
 def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5) -> "Gait":
     """A ``gait.Gait`` from a gait CSV: header ``time_s,<joint names>`` (a subset of
@@ -166,13 +126,13 @@ def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5) ->
     path = pathlib.Path(path)
     if not (isinstance(n_cycles, (int, np.integer)) and n_cycles >= 1):
         raise ValueError(f"n_cycles must be an integer >= 1, got {n_cycles!r}")
-    names, table = _read_csv_table(path)
+    names, table = gait_mod.read_trajectory_csv(path)
     t, q = table[:, 0], table[:, 1:]
     dt = 1.0 / float(control_rate)
     steps = np.diff(t)
     # CSV writers round the times (%.9g here): allow 0.1 % of a step, far below any other rate
     if np.any(np.abs(steps - dt) > 1e-3 * dt):
-        raise ValueError(f"{path}: {CSV_TIME_FIELD} must step by 1/{control_rate:g} s (the control rate); "
+        raise ValueError(f"{path}: {gait_mod.CSV_TIME_FIELD} must step by 1/{control_rate:g} s (the control rate); "
                          f"found steps of {steps.min():.6g} to {steps.max():.6g} s")
     T = len(t)
     if T % n_cycles:
@@ -200,9 +160,9 @@ def load_gait(source: str, control_rate: float = 100.0, n_cycles: int = 5,
     path = pathlib.Path(source).expanduser()
     if not path.is_file():
         why = "is not a file" if path.exists() else "does not exist"
-        raise ValueError(f"{what} must be 'cpg', a gait CSV ({CSV_TIME_FIELD},<joints>) or a HOAP-2 "
+        raise ValueError(f"{what} must be 'cpg', a gait CSV ({gait_mod.CSV_TIME_FIELD},<joints>) or a HOAP-2 "
                          f"motion file; {source!r} {why}")
-    if is_trajectory_csv(path):
+    if gait_mod.is_trajectory_csv(path):
         return load_trajectory_csv(path, control_rate=control_rate, n_cycles=n_cycles)
     return gait_mod.load_motion_file(path, control_rate=control_rate)
 

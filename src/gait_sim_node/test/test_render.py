@@ -1,7 +1,6 @@
 """`render` writes PNG stills and an animated GIF of the initial gait (offscreen, OSMesa/EGL)."""
 from __future__ import annotations
 
-import ctypes.util
 import os
 import pathlib
 import subprocess
@@ -12,17 +11,10 @@ import pytest
 from PIL import Image
 
 
-def _gl_available() -> str:
-    """'' if offscreen GL looks usable, else the reason to skip."""
-    backend = os.environ.get("MUJOCO_GL", "osmesa")
-    if backend == "osmesa" and ctypes.util.find_library("OSMesa") is None:
-        return "MUJOCO_GL=osmesa but libOSMesa is not installed (apt-get install libosmesa6)"
-    if backend == "egl" and ctypes.util.find_library("EGL") is None:
-        return "MUJOCO_GL=egl but libEGL is not installed"
-    return ""
+from gait_sim_node.render import offscreen_gl_missing
 
 
-@pytest.mark.skipif(bool(_gl_available()), reason=_gl_available() or "n/a")
+@pytest.mark.skipif(bool(offscreen_gl_missing()), reason=offscreen_gl_missing() or "n/a")
 def test_render_writes_snapshots_and_gif(tmp_path: pathlib.Path):
     out = tmp_path / "render"
     env = dict(os.environ)

@@ -2,7 +2,6 @@
 gait are rendered side by side (2x2 grid GIF, PNG stills, side-view filmstrip)."""
 from __future__ import annotations
 
-import ctypes.util
 import os
 import pathlib
 import subprocess
@@ -13,28 +12,17 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from gait_sim_node import render
+from gait_sim_node import gait, render
 from gait_sim_node.gait import cpg_gait, cpg_standing
 from gait_sim_node.model import WALKING_JOINTS
 
 
-def _gl_available() -> str:
-    """'' if offscreen GL looks usable, else the reason to skip."""
-    backend = os.environ.get("MUJOCO_GL", "osmesa")
-    if backend == "osmesa" and ctypes.util.find_library("OSMesa") is None:
-        return "MUJOCO_GL=osmesa but libOSMesa is not installed (apt-get install libosmesa6)"
-    if backend == "egl" and ctypes.util.find_library("EGL") is None:
-        return "MUJOCO_GL=egl but libEGL is not installed"
-    return ""
-
-
-needs_gl = pytest.mark.skipif(bool(_gl_available()), reason=_gl_available() or "n/a")
+needs_gl = pytest.mark.skipif(bool(render.offscreen_gl_missing()), reason=render.offscreen_gl_missing() or "n/a")
 
 
 def write_csv(path: pathlib.Path, names, times, positions) -> pathlib.Path:
-    """A gait CSV as the optimiser and the preprocess CLI write it (%.9g)."""
-    np.savetxt(path, np.column_stack([times, positions]), delimiter=",", fmt="%.9g",
-               header="time_s," + ",".join(names), comments="")
+    """A gait CSV as the optimiser and the preprocess CLI write it."""
+    gait.write_trajectory_csv(path, names, times, positions)
     return path
 
 
@@ -50,7 +38,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 def test_csv_of_cpg_gait_loads_as_the_same_gait(tmp_path):
     g = cpg_gait()
     path = write_csv(tmp_path / "cpg.csv", g.joint_names, g.times, g.positions)
-    assert render.is_trajectory_csv(path)
+    assert gait.is_trajectory_csv(path)
     h = render.load_gait(str(path))
     assert h.joint_names == tuple(WALKING_JOINTS)
     np.testing.assert_allclose(h.positions, g.positions, rtol=0, atol=1e-8)
@@ -79,7 +67,7 @@ def test_csv_subset_of_joints_and_time_offset(tmp_path):
 def test_motion_file_is_not_taken_for_a_gait_csv(tmp_path):
     p = tmp_path / "walk.csv"
     p.write_text("1,0," + ",".join(["0"] * 21) + "\n")
-    assert not render.is_trajectory_csv(p)
+    assert not gait.is_trajectory_csv(p)
 
 
 def _good_rows(n: int = 20) -> list[str]:
