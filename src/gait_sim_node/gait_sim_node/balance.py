@@ -140,7 +140,8 @@ class BalanceFilter:
         # the floating base's body: the whole robot's subtree
         free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
         self._root = int(model.jnt_bodyid[free[0]]) if free else 1
-        self._coords = [0] + ([1] if "roll" in config.axes else [])
+        # CoM coordinates in the support frame that the configured axes hold: pitch -> x, roll -> y
+        self._coords = [c for a, c in (("pitch", 0), ("roll", 1)) if a in config.axes]
         lim = joint_limits(model, LEG_JOINTS)
         self._lo, self._hi = lim[:, 0], lim[:, 1]
         w = np.ones(len(self.joint_names)) if joint_weights is None else np.asarray(joint_weights, float)
@@ -159,6 +160,7 @@ class BalanceFilter:
         #: (T,) m, lift of the initial gait's swing sole above the stance sole (0 in double support)
         self.reference_lift = np.abs(heights[:, 1] - heights[:, 0])
         self.reference_com = np.array([self._support_com(q, w) for q, w in zip(ref, self.support_weight)])
+        self._reference_cart_table: dict[int, np.ndarray] = {}    # period -> _cart_table(reference)
 
     # ------------------------------------------------------------------ kinematics
     def _reset(self) -> None:
@@ -245,7 +247,9 @@ class BalanceFilter:
             ref[:, 1] = np.array([self._support_com(q, w) for q, w in zip(cycle, self.support_weight[:period])])[:, 1]
         if self.config.com_target == "static":
             return ref
-        delta = self._cart_table(cycle, period) - self._cart_table(self.reference[:period], period)
+        if period not in self._reference_cart_table:          # the same for every candidate
+            self._reference_cart_table[period] = self._cart_table(self.reference[:period], period)
+        delta = self._cart_table(cycle, period) - self._reference_cart_table[period]
         ref[:, 0] += delta
         return ref
 
@@ -339,7 +343,8 @@ class BalanceFilter:
                 J_p = (jp[1] - jp[0] + _skew(Rs @ p_t) @ jr[0])[:, dofs]
                 # CoM in the support frame (support point weighted; stance-sole axes)
                 sup = w_l * d.site_xpos[sl] + (1 - w_l) * d.site_xpos[sr]
-                js = (w_l * (jp[0] if stance == 0 else jp[1]) + (1 - w_l) * (jp[1] if stance == 0 else jp[0]))
+                jp_l, jp_r = (jp[0], jp[1]) if stance == 0 else (jp[1], jp[0])   # jp is (stance, swing)
+                js = w_l * jp_l + (1 - w_l) * jp_r
                 v = d.subtree_com[self._root] - sup
                 c = (Rs.T @ v)[self._coords]
                 J_c = (Rs.T @ (jc - js + _skew(v) @ jr[0]))[self._coords][:, dofs]
