@@ -213,9 +213,8 @@ def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
         summary += [f"  p({k}) = {v:.4f}" for k, v in p.items()]
         summary += [f"  p(policy_gradient > hill_climbing) = {p_pg_hc:.4f} (the paper: PG not better than HC)",
                     f"  ordering holds: {holds}"]
-    if "cma_es" in sims:
-        summary += [f"  p(cma_es > hill_climbing) = {welch_greater(sims['cma_es'], sims['hill_climbing']):.4f}"
-                    if "hill_climbing" in sims else ""]
+    if "cma_es" in sims and "hill_climbing" in sims:
+        summary += [f"  p(cma_es > hill_climbing) = {welch_greater(sims['cma_es'], sims['hill_climbing']):.4f}"]
     best_swing = min(rows, key=lambda r: r["lateral_swing_change_pct"])
     summary += ["", f"largest lateral swing reduction: {best_swing['lateral_swing_change_pct']:+.2f} % "
                     f"({best_swing['method']}, restart {best_swing['restart']}); paper: up to -12.23 %"]

@@ -45,13 +45,12 @@ def judge(runner, candidate_gait, repetitions: int, seed: int, threshold: float,
             for o in runner.run(candidate_gait, repetitions=1, seed=(seed + k) % 2**32)]
     if outcomes is not None:
         outcomes.extend(runs)
-    outcomes = runs
     verdicts = [run_verdict(o.pressures, o.n_cycles, threshold=threshold, fell=o.fell, fall_reason=o.fall_reason)
-                for o in outcomes]
+                for o in runs]
     tv = trial_verdict(verdicts)
-    return Evaluation(bool(tv.stable), str(tv.reason), sum(o.fell for o in outcomes),
-                           float(tv.min_regularity), [float(o.lateral_swing) for o in outcomes],
-                           [float(o.forward_distance) for o in outcomes])
+    return Evaluation(bool(tv.stable), str(tv.reason), sum(o.fell for o in runs),
+                      float(tv.min_regularity), [float(o.lateral_swing) for o in runs],
+                      [float(o.forward_distance) for o in runs])
 
 
 def _judge_in_process(args):
