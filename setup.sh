@@ -5,11 +5,63 @@
 #   3. repairs of the two known wheel defects (see README, "How the environment is made")
 #   4. a `ros2 run` shim inside the venv when no real ros2cli exists
 #   5. colcon build of ros2_ws (incremental on a second run)
+# `./setup.sh --if-needed` (what ./main_job.sh and ./run_tests.sh call) first compares a
+# fingerprint of the set-up's inputs (requirements.txt, this script, tools/, the packages'
+# build files, interface definitions and file names) with the one of the last successful
+# set-up, and returns at once when nothing changed. Plain `./setup.sh` always runs every step.
 # On Ubuntu 24.04 with ROS 2 Jazzy from apt do not use this script: see README.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="$ROOT/.venv"
 PY="${PYTHON:-python3}"
+STAMP_FILE="$ROOT/ros2_ws/install/.setup_inputs.sha256"   # removed with the build it describes
+IF_NEEDED=0
+case "${1:-}" in
+  --if-needed) IF_NEEDED=1 ;;
+  "") ;;
+  -h|--help) sed -n 2,13p "$0"; exit 0 ;;
+  *) echo "setup.sh: unknown option $1 (use --if-needed or nothing)" >&2; exit 2 ;;
+esac
+
+# Fingerprint of everything a set-up depends on (not the Python sources' contents: the build is
+# a symlink install, so edits to existing modules need no set-up; new files do).
+inputs_fingerprint() {
+  (
+    cd "$ROOT"
+    "$PY" --version 2>&1
+    find requirements.txt setup.sh tools src -type f \
+        \( -name requirements.txt -o -name setup.sh -o -path 'tools/*' -o -name package.xml \
+           -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt -o -path '*/msg/*' -o -path '*/srv/*' \
+           -o -path '*/action/*' -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -print0 \
+      | LC_ALL=C sort -z | xargs -0 sha256sum
+    find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -not -path '*.egg-info/*' \
+        -not -path 'src/*/test/*' -not -path 'src/*/doc/*' | LC_ALL=C sort
+  ) | sha256sum | cut -d' ' -f1
+}
+is_set_up() {
+  [ -x "$VENV/bin/python" ] && [ -f "$ROOT/ros2_ws/install/setup.sh" ] && [ -f "$STAMP_FILE" ] \
+    && [ "$(cat "$STAMP_FILE")" = "$1" ]
+}
+
+if [ "$IF_NEEDED" = 1 ]; then
+  FINGERPRINT="$(inputs_fingerprint)"
+  if is_set_up "$FINGERPRINT"; then
+    echo "[setup] up to date (nothing changed since the last set-up; ./setup.sh runs it anyway)"
+    exit 0
+  fi
+  echo "[setup] first use or changed inputs: setting up (./setup.sh)"
+fi
+# One set-up at a time per checkout (main job and tests may start together); the second waits,
+# then finds the work done.
+mkdir -p "$VENV"
+if command -v flock >/dev/null; then
+  exec 9>"$VENV/.setup.lock"
+  flock 9
+  if [ "$IF_NEEDED" = 1 ] && is_set_up "$(inputs_fingerprint)"; then
+    echo "[setup] up to date (set up by a concurrent run)"; exit 0
+  fi
+fi
+FINGERPRINT="$(inputs_fingerprint)"
 step() { CURRENT_STEP="$1"; printf '\n==> [setup] %s\n' "$1"; }
 trap 'rc=$?; [ $rc -ne 0 ] && printf "\n!!! [setup] FAILED at step: %s (exit %d)\n" "${CURRENT_STEP:-?}" "$rc" >&2' EXIT
 t0=$(date +%s)
@@ -65,5 +117,6 @@ for pkg_xml in "$ROOT"/src/*/package.xml; do
 done
 echo "all $(ls "$ROOT"/src/*/package.xml | wc -l) packages installed"
 
+echo "$FINGERPRINT" > "$STAMP_FILE"
 CURRENT_STEP=done
 printf '\n==> [setup] done in %ss. Enter the environment with:  . ./env.sh\n' "$(( $(date +%s) - t0 ))"

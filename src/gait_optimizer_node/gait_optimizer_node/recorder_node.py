@@ -4,9 +4,14 @@ Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressu
 (one message per run: the run's whole pressure series, reliable), ``<ns>/foot_pressure`` and
 ``<ns>/joint_states`` (the decimated sensor-data streams), to ``/stability_verdict``, ``/optimization_progress`` and the latched
 ``/robot_gait`` and ``/human_reference``; while a recording is open (``start(path)`` ..
-``stop()``, called by the optimizer node in the same process) every message goes to the
-crash-safe :class:`~gait_optimizer_node.recording.BagRecorder`. The latched topics' latest
+``stop()``, called by the optimizer node in the same process) every message goes to a
+:class:`~gait_optimizer_node.recording.BagRecorder`. The latched topics' latest
 messages are written when a recording starts, so every bag is self-contained.
+
+Parameter ``bag_format`` (string, ``mcap`` by default, or ``sqlite3``): the storage of the
+next recording; may be changed at run time (``ros2 param set /run_recorder bag_format sqlite3``),
+a value outside the choices is refused. MCAP keeps every complete 1 MiB chunk of a run whose
+process is killed; sqlite3 keeps nothing then (see ``recording``'s docstring).
 
 A node of its own (not subscriptions of the optimizer) so that the graph can spin it in a
 lean single-threaded executor. The per-sample streams (``<ns>/foot_pressure``,
@@ -26,7 +31,7 @@ import pathlib
 import threading
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -60,6 +65,14 @@ class RunRecorder(Node):
             read_only=True, description="simulator worker namespaces whose topics are recorded"))
         self.declare_parameter("record_joint_states", True, ParameterDescriptor(
             read_only=True, description="record <ns>/joint_states (the largest stream) too"))
+        from gait_optimizer_node.recording import BAG_FORMATS, DEFAULT_BAG_FORMAT, check_bag_format
+        self.declare_parameter("bag_format", DEFAULT_BAG_FORMAT, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="storage of the next recording: mcap (Jazzy's default; a killed run keeps every "
+                        "complete 1 MiB chunk) or sqlite3 (a killed run keeps nothing)",
+            additional_constraints=f"one of: {', '.join(BAG_FORMATS)}"))
+        check_bag_format(self.get_parameter("bag_format").value)   # an override outside the choices: refused
+        self.add_on_set_parameters_callback(self._check_parameters)
         namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
         self._lock = threading.Lock()
         self._recorder = None
@@ -85,6 +98,22 @@ class RunRecorder(Node):
                           topic, _type_name(cls)) for topic, cls, qos in streams]
         self.create_timer(STREAM_DRAIN_PERIOD_S, self.drain_streams)
         self.recorded_topics = [t for t, _, _ in topics] + [t for t, _, _ in streams]
+
+    @staticmethod
+    def _check_parameters(params) -> SetParametersResult:
+        from gait_optimizer_node.recording import check_bag_format
+        for p in params:
+            if p.name == "bag_format":
+                try:
+                    check_bag_format(p.value)
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    @property
+    def bag_format(self) -> str:
+        """Storage of the next recording (the ``bag_format`` parameter)."""
+        return self.get_parameter("bag_format").value
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if topic in ("/robot_gait", "/human_reference"):
@@ -130,18 +159,19 @@ class RunRecorder(Node):
         return self._recorder is not None
 
     def start(self, path: str | pathlib.Path) -> pathlib.Path:
-        """Open a new bag at ``path`` (must not exist) and start writing into it."""
+        """Open a new bag at ``path`` (must not exist) in the ``bag_format`` storage and start
+        writing into it."""
         from gait_optimizer_node.recording import BagRecorder
         self.stop()
         self.drain_streams()            # stream samples from before the recording are not its own
-        recorder = BagRecorder(path)
+        recorder = BagRecorder(path, storage=self.bag_format)
         stamp = self.get_clock().now().nanoseconds
         with self._lock:
             latched = dict(self._latched)
         for topic, data in latched.items():
             recorder.write(topic, "trajectory_msgs/msg/JointTrajectory", data, stamp)
         self._recorder = recorder
-        self.get_logger().info(f"recording {len(self.recorded_topics)} topics to {recorder.path}")
+        self.get_logger().info(f"recording {len(self.recorded_topics)} topics to {recorder.path} ({recorder.storage})")
         return recorder.path
 
     def stop(self) -> None:
@@ -150,7 +180,10 @@ class RunRecorder(Node):
         with self._drain_lock:
             recorder, self._recorder = self._recorder, None
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except RuntimeError as exc:   # the bag holds what was written before the failure
+                self.get_logger().error(str(exc))
             self.get_logger().info(f"bag closed: {recorder.path} ({recorder.message_count} messages)")
 
     def destroy_node(self) -> None:

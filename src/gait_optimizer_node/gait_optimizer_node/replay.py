@@ -4,7 +4,8 @@ Messages go out with their original timing (scaled by ``--rate``: 2 = twice as f
 0 = as fast as possible), serialized bytes as recorded, so a user can subscribe to old
 ``/stability_verdict``s, pressures or progress. Latched topics (``/robot_gait``,
 ``/human_reference``) are republished transient-local, everything else reliable with a
-deep queue (compatible with sensor-data subscribers too).
+deep queue (compatible with sensor-data subscribers too). Reads MCAP and sqlite3 bags, one
+message at a time; a bag whose recording was killed is recovered first (``recording.recover``).
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from gait_optimizer_node.recording import LATCHED_TOPIC_SUFFIXES, iter_messages
+    from gait_optimizer_node.recording import LATCHED_TOPIC_SUFFIXES, iter_messages, summarize
 
     if rate < 0:
         raise ValueError(f"rate must be >= 0, got {rate}")
@@ -38,18 +39,17 @@ def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
     stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-    messages = list(iter_messages(path, topics))
-    for topic, msgtype, _, _ in messages:
-        if topic not in publishers:
-            qos = latched if topic.endswith(LATCHED_TOPIC_SUFFIXES) else stream
-            publishers[topic] = node.create_publisher(message_class(msgtype), topic, qos)
+    for t in summarize(path).topics:    # publishers first, then the messages one by one
+        if t.count and (topics is None or t.name in topics) and t.name not in publishers:
+            qos = latched if t.name.endswith(LATCHED_TOPIC_SUFFIXES) else stream
+            publishers[t.name] = node.create_publisher(message_class(t.msgtype), t.name, qos)
     deadline = time.monotonic() + wait_for_subscribers_s
     while wait_for_subscribers_s and time.monotonic() < deadline and not should_stop():
         if all(p.get_subscription_count() > 0 for p in publishers.values()):
             break
         time.sleep(0.05)
     t0_wall, t0_bag, sent = time.monotonic(), None, 0
-    for topic, _, stamp, data in messages:
+    for topic, _, stamp, data in iter_messages(path, topics):
         if should_stop():
             break
         if t0_bag is None:
@@ -79,6 +79,8 @@ def main(argv=None) -> int:
     except Exception as exc:
         print(f"replay: cannot read bag '{args.bag}': {exc}", file=sys.stderr)
         return 1
+    if summary.recovered is not None:
+        print(f"replay: {summary.recovered.format()}", file=sys.stderr)
     rclpy.init()
     node = rclpy.create_node("bag_replay")
     try:

@@ -43,3 +43,35 @@ def test_streams_are_drained_into_the_bag_in_order(ros_context, spin, tmp_path):
     assert [m.left_front for m in fps] == [float(i) for i in range(n)]      # all, in order
     assert {m.trial_id for m in fps} == {"t"}
     assert [m.position[0] for m in deserialize(path, "/joint_states")] == [float(i) for i in range(n)]
+
+
+def test_bag_format_parameter(ros_context, tmp_path):
+    """``bag_format``: mcap by default, sqlite3 on request (at start or at run time), nothing else."""
+    import pytest
+    from rclpy.parameter import Parameter
+
+    from gait_optimizer_node.recording import storage_files
+    rec = RunRecorder(context=ros_context)
+    try:
+        assert rec.bag_format == "mcap"
+        desc = rec.describe_parameter("bag_format")
+        assert "mcap, sqlite3" in desc.additional_constraints and desc.description
+        rec.start(tmp_path / "a")
+        rec.stop()
+        assert [f.name for f in storage_files(tmp_path / "a")] == ["a.mcap"]
+        refused = rec.set_parameters([Parameter("bag_format", value="db3")])[0]
+        assert not refused.successful and "mcap, sqlite3" in refused.reason and rec.bag_format == "mcap"
+        assert rec.set_parameters([Parameter("bag_format", value="sqlite3")])[0].successful
+        rec.start(tmp_path / "b")
+        rec.stop()
+        assert [f.name for f in storage_files(tmp_path / "b")] == ["b.db3"]
+        assert summarize(tmp_path / "b").storage == "sqlite3"
+    finally:
+        rec.destroy_node()
+    with pytest.raises(ValueError, match="bag format must be one of"):
+        RunRecorder(context=ros_context, parameter_overrides=[Parameter("bag_format", value="bag")])
+    rec = RunRecorder(context=ros_context, parameter_overrides=[Parameter("bag_format", value="sqlite3")])
+    try:
+        assert rec.bag_format == "sqlite3"
+    finally:
+        rec.destroy_node()
