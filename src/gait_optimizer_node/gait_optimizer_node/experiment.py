@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none: Eq. 3 as published; com: Eq. 3 + the balance filter (gait_sim_node.balance)")
     p.add_argument("--stabilizer", default="none", choices=("none", "ankle"),
                    help="none: open-loop trials as in the paper; ankle: IMU ankle stabiliser (gait_sim_node.trial)")
+    p.add_argument("--confirmations", type=int, default=0,
+                   help="further fresh-noise evaluations a stable candidate must pass before it is "
+                        "accepted (0 = none, the paper; counted in --max-evaluations)")
     p.add_argument("--out", default="", help="output folder (default: out/experiment/<time>)")
     return p
 
@@ -99,7 +102,8 @@ def run_experiment(args) -> pathlib.Path:
 
     for name, v, lo in (("--restarts", args.restarts, 1), ("--max-evaluations", args.max_evaluations, 1),
                         ("--max-iterations", args.max_iterations, 1), ("--repetitions", args.repetitions, 1),
-                        ("--workers", args.workers, 1), ("--verify-runs", args.verify_runs, 1)):
+                        ("--workers", args.workers, 1), ("--verify-runs", args.verify_runs, 1),
+                        ("--confirmations", args.confirmations, 0)):
         if v < lo:
             raise SystemExit(f"experiment: {name} must be >= {lo}, got {v}")
     out = pathlib.Path(args.out or f"out/experiment/{_dt.datetime.now():%Y%m%d_%H%M%S}")
@@ -121,7 +125,7 @@ def run_experiment(args) -> pathlib.Path:
                 evaluator.reset(seed * 7919 + 101 * (mi + 1))
                 opt = make_optimizer(method, problem.weights, delta_alpha=d_alpha, seed=seed,
                                      batch_size=args.workers, candidates=d_cand, step_size=d_eta,
-                                     **problem.optimizer_params(method))
+                                     confirmations=args.confirmations, **problem.optimizer_params(method))
                 res = opt.optimize(evaluator, max_iterations=args.max_iterations,
                                    max_evaluations=args.max_evaluations)
                 # re-verified on fresh noise: a seed stream no optimisation run uses

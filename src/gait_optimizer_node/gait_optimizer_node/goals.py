@@ -27,6 +27,11 @@ DEFAULT_BALANCE = "com"
 #: Stabiliser of a goal that leaves ``stabilizer`` empty (``gait_sim_node.trial.STABILIZERS``).
 DEFAULT_STABILIZER = "ankle"
 DEFAULT_REPETITIONS = 5
+#: Further evaluations a stable candidate must pass before it is accepted, for a goal that leaves
+#: ``confirmations`` at 0 (-1 = none, the paper). One: without it, 10 of 14 accepted hill-climbing
+#: gaits of a main-job run failed 20 fresh runs (gait_optimizer_node README, "Confirmation").
+DEFAULT_CONFIRMATIONS = 1
+MAX_CONFIRMATIONS = 10
 MAX_REPETITIONS = 100
 
 
@@ -47,6 +52,7 @@ class ResolvedGoal:
     run_name: str
     balance: str = DEFAULT_BALANCE
     stabilizer: str = DEFAULT_STABILIZER
+    confirmations: int = DEFAULT_CONFIRMATIONS
 
 
 def resolve_goal(goal) -> ResolvedGoal:
@@ -92,5 +98,10 @@ def resolve_goal(goal) -> ResolvedGoal:
     stabilizer = str(getattr(goal, "stabilizer", "")).strip() or DEFAULT_STABILIZER
     if stabilizer not in STABILIZERS:
         raise GoalError(f"unknown stabilizer '{stabilizer}': expected one of {', '.join(STABILIZERS)}")
+    confirmations = int(getattr(goal, "confirmations", 0))
+    if not -1 <= confirmations <= MAX_CONFIRMATIONS:
+        raise GoalError(f"confirmations must be -1 (none), 0 (default {DEFAULT_CONFIRMATIONS}) or up to "
+                        f"{MAX_CONFIRMATIONS}, got {confirmations}")
+    confirmations = DEFAULT_CONFIRMATIONS if confirmations == 0 else max(0, confirmations)
     return ResolvedGoal(method, delta_alpha, candidates, step_size, max_iterations, int(goal.seed),
-                        threshold, repetitions, run_name, balance, stabilizer)
+                        threshold, repetitions, run_name, balance, stabilizer, confirmations)

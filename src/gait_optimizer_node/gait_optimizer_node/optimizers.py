@@ -170,6 +170,11 @@ class BaseOptimizer:
         similarity_fn: optional ``alpha (G,) -> Eq. 4`` replacing the closed form (used when the
             executed trajectory is not Eq. 3 itself, e.g. with the balance filter).
         group_names: names of the groups (default ``similarity.GROUP_NAMES`` when G = 11).
+        confirmations: further evaluations, each on fresh noise, that a candidate judged stable
+            must also pass before it is accepted as the new gait, >= 0 (0 = the paper: one
+            evaluation decides). It tightens the acceptance, never loosens it: a gait that passes
+            five noisy runs once can still fall on new noise, and every later step builds on it.
+            Confirmations count toward ``max_evaluations``.
     """
 
     method = ""
@@ -180,7 +185,8 @@ class BaseOptimizer:
                  convergence_window: Optional[int] = None, max_failures: int = 5,
                  decrease_factor: float = 0.5, min_delta_alpha: float = 1e-3,
                  initial_alpha=None, group_names: Optional[Sequence[str]] = None,
-                 similarity_fn: Optional[Callable[[np.ndarray], float]] = None):
+                 similarity_fn: Optional[Callable[[np.ndarray], float]] = None,
+                 confirmations: int = 0):
         w = np.asarray(weights, dtype=float).reshape(-1)
         if w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0) or not w.sum() > 0:
             raise ValueError("weights must be finite, >= 0 and not all zero (one per joint group)")
@@ -221,6 +227,7 @@ class BaseOptimizer:
             raise ValueError(f"group_names has {len(group_names)} names for {self.n_groups} groups")
         self.group_names = tuple(group_names)
         self._similarity_fn = similarity_fn
+        self.confirmations = _check_int_at_least(confirmations, "confirmations", 0)
 
     # ---- overridable -----------------------------------------------------------------
     def _default_window(self) -> int:
@@ -262,6 +269,13 @@ class BaseOptimizer:
         self.evaluations += len(batch)
         self._iter_evaluations += len(batch)
         return out
+
+    def _confirmed(self, alpha) -> bool:
+        """True if ``alpha``, just judged stable, also passes ``confirmations`` more evaluations
+        (one ``evaluate`` call, so they run in parallel on the sim workers)."""
+        if self.confirmations == 0:
+            return True
+        return all(self._evaluate([alpha] * self.confirmations))
 
     def _accept(self, alpha) -> None:
         self.alpha = np.clip(np.asarray(alpha, dtype=float), 0.0, 1.0).copy()
@@ -396,7 +410,7 @@ class SingleComponentOptimizer(BaseOptimizer):
         cand = self.alpha.copy()
         cand[i] = min(1.0, cand[i] + self.delta[i])
         s = self.similarity(cand)
-        stable = self._evaluate([cand])[0]
+        stable = self._evaluate([cand])[0] and self._confirmed(cand)
         if stable:
             self._accept(cand)
             self._failures[i] = 0
@@ -465,7 +479,7 @@ class CorrelationOptimizer(BaseOptimizer):
         r = eligible[int(self.rng.integers(len(eligible)))]
         cand = self._proposal(r)
         s = self.similarity(cand)
-        stable = self._evaluate([cand])[0]
+        stable = self._evaluate([cand])[0] and self._confirmed(cand)
         if stable:
             self._accept(cand)
             self._failures[r] = 0
@@ -528,7 +542,7 @@ class HillClimbingOptimizer(BaseOptimizer):
             batch = queue[start:start + self.batch_size]
             verdicts = self._evaluate([c for _, c in batch])
             for (s, c), ok in zip(batch, verdicts):
-                if ok:
+                if ok and self._confirmed(c):
                     self._accept(c)
                     self._failures = 0
                     return _Step(accepted=True, candidate_similarity=s, candidate_stable=True)
@@ -617,7 +631,7 @@ class PolicyGradientOptimizer(BaseOptimizer):
         if not s > self.current_similarity + _EPS:
             self._fail_all()
             return _Step(accepted=False, candidate_similarity=s, candidate_stable=False)
-        ok = self._evaluate([new])[0]
+        ok = self._evaluate([new])[0] and self._confirmed(new)
         if ok:
             self._accept(new)
             self._failures = 0
@@ -673,13 +687,12 @@ class CMAESOptimizer(BaseOptimizer):
         f = [-s if ok else 1.0 + float(np.linalg.norm(c - best_alpha))
              for c, s, ok in zip(cands, sims, stable)]
         self.es.tell(xs, f)
-        best = None
-        for k, ok in enumerate(stable):
-            if ok and sims[k] > self.current_similarity + _EPS and (best is None or sims[k] > sims[best]):
-                best = k
-        if best is not None:
-            self._accept(cands[best])
-            return _Step(accepted=True, candidate_similarity=sims[best], candidate_stable=True)
+        better = sorted((k for k, ok in enumerate(stable) if ok and sims[k] > self.current_similarity + _EPS),
+                        key=lambda k: -sims[k])
+        for best in better:      # the best stable candidate that its confirmations also find stable
+            if self._confirmed(cands[best]):
+                self._accept(cands[best])
+                return _Step(accepted=True, candidate_similarity=sims[best], candidate_stable=True)
         k = int(np.argmax(sims))
         return _Step(accepted=False, candidate_similarity=sims[k], candidate_stable=bool(stable[k]))
 
@@ -694,7 +707,7 @@ _CLASSES = {
 
 _COMMON = {"delta_alpha", "seed", "batch_size", "convergence_threshold", "convergence_window",
            "max_failures", "decrease_factor", "min_delta_alpha", "initial_alpha", "group_names",
-           "similarity_fn"}
+           "similarity_fn", "confirmations"}
 _EXTRA = {
     "single_component": set(),
     "correlation": {"cor_robot", "cor_human"},

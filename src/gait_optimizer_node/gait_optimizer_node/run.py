@@ -127,7 +127,8 @@ class OptimizationRun:
         bag_path = self.node._start_recording(self.run_name)
         self.run_name = bag_path.name
         log = self.node.get_logger()
-        log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, stabilizer {g.stabilizer}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
+        log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, stabilizer {g.stabilizer}, "
+                 f"confirmations {g.confirmations}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
                  f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}")
 
         zeros = np.zeros(len(self.problem.group_names))
@@ -141,7 +142,7 @@ class OptimizationRun:
             candidates=g.candidates if g.method in ("hill_climbing", "policy_gradient", "cma_es") else None,
             step_size=g.step_size if g.method == "policy_gradient" else None,
             convergence_threshold=g.convergence_threshold if g.convergence_threshold > 0 else None,
-            **self.problem.optimizer_params(g.method))
+            confirmations=g.confirmations, **self.problem.optimizer_params(g.method))
         result = opt.optimize(lambda alphas: [e.stable for e in self._evaluate_alphas(alphas)],
                               max_iterations=g.max_iterations, callback=self._on_iteration,
                               should_stop=lambda: self.goal_handle.is_cancel_requested)
@@ -191,7 +192,7 @@ class OptimizationRun:
             f"balance, stabilizer: {self.goal.balance}, {self.goal.stabilizer}",
             f"parameters:          delta_alpha={self.goal.delta_alpha} D={self.goal.candidates} "
             f"eta={self.goal.step_size} max_iterations={self.goal.max_iterations} seed={self.goal.seed} "
-            f"repetitions={self.goal.repetitions}",
+            f"repetitions={self.goal.repetitions} confirmations={self.goal.confirmations}",
             f"similarity (Eq. 4):  {res.similarity:.4f}",
             f"iterations:          {res.iterations}",
             f"evaluations:         {res.evaluations}",

@@ -36,6 +36,8 @@ def test_explicit_values_are_kept():
     ({"run_name": "../escape"}, "run_name"),
     ({"convergence_threshold": -1.0}, "convergence_threshold"),
     ({"balance": "zmp"}, "unknown balance"),
+    ({"confirmations": -2}, "confirmations"),
+    ({"confirmations": 11}, "confirmations"),
 ])
 def test_bad_goals_name_the_problem(fields, word):
     with pytest.raises(GoalError, match=word):
@@ -51,3 +53,9 @@ def test_balance_defaults_to_the_filter_and_the_paper_path_stays_selectable():
         resolve_goal(goal(stabilizer="hip"))
     assert resolve_goal(goal(balance="none")).balance == "none"
     assert resolve_goal(goal(balance=" com ")).balance == "com"
+
+
+def test_confirmations_default_to_one_and_minus_one_is_the_paper():
+    assert resolve_goal(goal()).confirmations == 1
+    assert resolve_goal(goal(confirmations=-1)).confirmations == 0
+    assert resolve_goal(goal(confirmations=3)).confirmations == 3

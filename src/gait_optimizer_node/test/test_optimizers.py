@@ -292,3 +292,55 @@ def test_halfspace_region_correlation_and_cma():
         res = _make(method).optimize(ev, max_iterations=80)
         assert float(np.dot(res.alpha, c)) <= 1.5
         assert res.similarity > 0.05
+
+
+class FlakyStability(BoxStability):
+    """Box stability, except that each candidate in ``flaky`` passes only its first evaluation
+    (a gait that survives five noisy runs once by luck)."""
+
+    def __init__(self, flaky, limit=LIMIT):
+        super().__init__(limit)
+        self.flaky = [np.asarray(f, float) for f in flaky]
+        self.seen = []
+
+    def stable(self, a):
+        for f in self.flaky:
+            if np.allclose(a, f):
+                first = not any(np.allclose(a, s) for s in self.seen)
+                self.seen.append(np.array(a))
+                return first
+        return super().stable(a)
+
+
+@pytest.mark.parametrize("method", opt.METHODS)
+def test_confirmations_zero_is_the_unconfirmed_algorithm(method):
+    a = _make(method, batch_size=2).optimize(BoxStability(), max_iterations=40)
+    b = _make(method, batch_size=2, confirmations=0).optimize(BoxStability(), max_iterations=40)
+    assert np.array_equal(a.alpha, b.alpha) and a.evaluations == b.evaluations
+
+
+@pytest.mark.parametrize("method", opt.METHODS)
+def test_a_candidate_that_fails_its_confirmation_is_never_accepted(method):
+    # the first stable candidate each method stands on, found without confirmations
+    records = []
+    _make(method, batch_size=2).optimize(BoxStability(), max_iterations=40, callback=records.append)
+    first = next(r.alpha for r in records if r.accepted)
+    # the same candidate, now stable only on its first evaluation
+    stab = FlakyStability([first])
+    records = []
+    res = _make(method, batch_size=2, confirmations=1).optimize(stab, max_iterations=40,
+                                                                callback=records.append)
+    assert any(np.allclose(c, first) for c in stab.all_candidates), "the flaky candidate was not proposed"
+    assert not any(r.accepted and np.allclose(r.alpha, first) for r in records)
+    assert not np.allclose(res.alpha, first)
+    # every accepted gait was evaluated at least twice (once plus its confirmation), both stable
+    for r in records:
+        if r.accepted:
+            assert sum(np.allclose(r.alpha, c) for c in stab.all_candidates) >= 2
+    # confirmations are evaluations: the budget counts them
+    assert res.evaluations == len(stab.all_candidates)
+
+
+def test_confirmations_out_of_range_raise_naming_them():
+    with pytest.raises(ValueError, match="confirmations"):
+        _make("hill_climbing", confirmations=-1)
