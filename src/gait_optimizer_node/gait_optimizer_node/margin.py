@@ -42,7 +42,14 @@ STUDIES: dict[str, tuple[str, ...]] = {
     "sagittal_chain": ("hip_pitch", "knee", "ankle_pitch"),
     "lateral_chain": ("hip_roll", "ankle_roll"),
     "all_groups": tuple(GROUP_NAMES),
+    "knee_ankle_pitch": ("knee", "ankle_pitch"),
+    "knee_ankle_pitch_at_hip_pitch_1": ("knee", "ankle_pitch"),
 }
+#: Groups a study holds at a fixed alpha while its own groups move (0 for every other group).
+#: The pair below asks whether the human's hip pitch carries the knee and ankle: the main job's
+#: hill climbing ended at hip pitch 1.0, knee 0.7, ankle pitch 0.8, stable in 20 of 20 runs, while
+#: knee 0.7 + ankle pitch 0.8 with the robot's own hip pitch fell in 19 of 20.
+STUDY_BASE: dict[str, dict[str, float]] = {"knee_ankle_pitch_at_hip_pitch_1": {"hip_pitch": 1.0}}
 
 
 @dataclasses.dataclass
@@ -58,9 +65,11 @@ class Probe:
     sole_roll: float = math.nan         # deg
 
 
-def study_alpha(groups, alpha: float) -> np.ndarray:
-    """(G,) change factors: ``alpha`` on ``groups``, 0 elsewhere."""
+def study_alpha(groups, alpha: float, base: dict[str, float] | None = None) -> np.ndarray:
+    """(G,) change factors: ``alpha`` on ``groups``, ``base``'s values on its groups, 0 elsewhere."""
     a = np.zeros(len(GROUP_NAMES))
+    for g, v in (base or {}).items():
+        a[GROUP_NAMES.index(g)] = v
     for g in groups:
         a[GROUP_NAMES.index(g)] = alpha
     return a
@@ -157,7 +166,8 @@ def _run_study(job):
     groups = STUDIES[study]
 
     def judge_at(a):
-        return probe(problem, runner, quiet, gait, study_alpha(groups, a), a, repetitions, threshold, seed)
+        return probe(problem, runner, quiet, gait, study_alpha(groups, a, STUDY_BASE.get(study)), a,
+                     repetitions, threshold, seed)
 
     ok, fail, n = largest_stable(judge_at, resolution)
     return study, balance, stabilizer, noise, ok, fail, n
@@ -230,7 +240,8 @@ def run_margin(args) -> list[dict]:
 
 def _row(study, balance, stabilizer, noise, ok: Probe, fail: Probe | None, n: int) -> dict:
     f = fail or Probe(alpha=math.nan, stable=True)
-    return {"study": study, "groups": "+".join(STUDIES[study]), "balance": balance,
+    held = "".join(f", {g} at {v:g}" for g, v in STUDY_BASE.get(study, {}).items())
+    return {"study": study, "groups": "+".join(STUDIES[study]) + held, "balance": balance,
             "stabilizer": stabilizer, "noise": noise,
             "alpha_max": ok.alpha, "similarity_at_max": ok.similarity, "lateral_swing_at_max_m": ok.lateral_swing,
             "sole_pitch_at_max_deg": ok.sole_pitch, "sole_roll_at_max_deg": ok.sole_roll,

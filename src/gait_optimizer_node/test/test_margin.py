@@ -46,3 +46,13 @@ def test_margin_command_writes_table_csv_and_plot(tmp_path):
 def test_margin_refuses_bad_arguments(tmp_path, argv, message):
     with pytest.raises(SystemExit, match=message):
         margin.run_margin(margin.build_parser().parse_args(argv + ["--out", str(tmp_path)]))
+
+
+def test_a_study_can_hold_other_groups_at_a_fixed_alpha():
+    from gait_optimizer_node.similarity import GROUP_NAMES
+    a = margin.study_alpha(margin.STUDIES["knee_ankle_pitch_at_hip_pitch_1"], 0.3,
+                           margin.STUDY_BASE["knee_ankle_pitch_at_hip_pitch_1"])
+    expect = {"hip_pitch": 1.0, "knee": 0.3, "ankle_pitch": 0.3}
+    assert list(a) == [expect.get(g, 0.0) for g in GROUP_NAMES]
+    row = margin._row("knee_ankle_pitch_at_hip_pitch_1", "com", "ankle", 1.0, Probe(alpha=0.3, stable=True), None, 3)
+    assert row["groups"] == "knee+ankle_pitch, hip_pitch at 1"
