@@ -29,7 +29,7 @@ DEFAULT_STABILIZER = "ankle"
 DEFAULT_REPETITIONS = 5
 #: Further evaluations a stable candidate must pass before it is accepted, for a goal that leaves
 #: ``confirmations`` at 0 (-1 = none, the paper). One: without it, 7 of 14 accepted hill-climbing
-#: gaits of a main-job run failed 20 fresh runs (gait_optimizer_node README, "Confirmation").
+#: gaits of a main-job run failed 20 fresh runs (gait_optimizer_node README, "Confirmed acceptance").
 DEFAULT_CONFIRMATIONS = 1
 MAX_CONFIRMATIONS = 10
 MAX_REPETITIONS = 100
