@@ -5,6 +5,7 @@ Bennewitz 2011) for the four methods of the paper, ours for CMA-ES.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient", "cma_es")
@@ -33,6 +34,10 @@ DEFAULT_REPETITIONS = 5
 DEFAULT_CONFIRMATIONS = 1
 MAX_CONFIRMATIONS = 10
 MAX_REPETITIONS = 100
+#: Upper bounds of a goal's budget: far above any real run (the main job uses 30 iterations, D 10),
+#: low enough that a typo (or a uint32 wrapped from -1) is refused instead of running for weeks.
+MAX_ITERATIONS = 10_000
+MAX_CANDIDATES = 1000
 
 
 class GoalError(ValueError):
@@ -55,8 +60,18 @@ class ResolvedGoal:
     confirmations: int = DEFAULT_CONFIRMATIONS
 
 
+def _finite(goal, field: str) -> float:
+    """``goal.<field>`` as a float; GoalError naming the field for NaN / inf."""
+    value = float(getattr(goal, field))
+    if not math.isfinite(value):
+        raise GoalError(f"{field} must be a finite number, got {value}")
+    return value
+
+
 def resolve_goal(goal) -> ResolvedGoal:
     """Check an OptimizeGait goal (or anything with its fields) and fill in defaults."""
+    for field in ("delta_alpha", "step_size", "convergence_threshold"):
+        _finite(goal, field)
     method = str(goal.method).strip()
     if method not in METHODS:
         raise GoalError(f"unknown method '{goal.method}': expected one of {', '.join(METHODS)}")
@@ -67,6 +82,8 @@ def resolve_goal(goal) -> ResolvedGoal:
     candidates = int(goal.candidates)
     if candidates < 0:
         raise GoalError(f"candidates (D) must be >= 1, got {candidates}")
+    if candidates > MAX_CANDIDATES:
+        raise GoalError(f"candidates (D) must be at most {MAX_CANDIDATES}, got {candidates}")
     candidates = candidates or (d_cand or 1)
     if d_cand is not None and candidates < 1:
         raise GoalError(f"candidates (D) must be >= 1, got {candidates}")
@@ -79,8 +96,8 @@ def resolve_goal(goal) -> ResolvedGoal:
     if method == "policy_gradient" and not (0 < step_size <= 1):
         raise GoalError(f"step_size (eta) must be in (0, 1], got {step_size}")
     max_iterations = int(goal.max_iterations) or MAX_ITERATIONS_BY_METHOD.get(method, DEFAULT_MAX_ITERATIONS)
-    if max_iterations < 1:
-        raise GoalError(f"max_iterations must be >= 1, got {goal.max_iterations}")
+    if not 1 <= max_iterations <= MAX_ITERATIONS:
+        raise GoalError(f"max_iterations must be in [1, {MAX_ITERATIONS}], got {goal.max_iterations}")
     threshold = float(goal.convergence_threshold)
     if threshold < 0 or threshold != threshold:
         raise GoalError(f"convergence_threshold must be >= 0, got {goal.convergence_threshold}")

@@ -8,6 +8,13 @@ the candidate gait (Eq. 3) goes to an ``<ns>/execute_gait`` server, the verdict 
 candidates run in parallel, one per sim worker. Feedback every iteration; a cancel returns
 the best stable gait so far. Every goal is recorded to ``<bag_dir>/<run-name>/``.
 
+References: every /robot_gait and /human_reference message is checked when it arrives
+(:mod:`gait_optimizer_node.references`: NaN / inf, empty, walking joints missing, duplicated or
+unknown, points of the wrong length, times not increasing, human and robot not lining up). The
+last good message of each is kept; while the latest one is bad, goals are rejected (the error log
+names the reason) and the server stays up; good data makes goals acceptable again. A goal that
+arrives before any reference (start-up) is accepted and waits for them (``wait_references``).
+
 Threading: the execute callback blocks while the optimiser runs, so the node needs a
 MultiThreadedExecutor (``graph`` uses one); clients and subscriptions live in a reentrant
 callback group and are served by the other executor threads meanwhile.
@@ -31,7 +38,9 @@ from trajectory_msgs.msg import JointTrajectory
 from gait_interfaces.action import ExecuteGait, OptimizeGait
 from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
 from gait_optimizer_node.goals import GoalError, resolve_goal
+from gait_optimizer_node.optimizers import OptimizationCancelled
 from gait_optimizer_node.problem import Evaluation
+from gait_optimizer_node.references import HUMAN_TOPIC, ROBOT_TOPIC, ReferenceState
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -69,9 +78,9 @@ class OptimizerNode(Node):
 
         self._cb = ReentrantCallbackGroup()
         self._lock = threading.Lock()
-        self._robot_gait: JointTrajectory | None = None
-        self._human_reference: JointTrajectory | None = None
+        self._references = ReferenceState()
         self._verdicts: dict[str, StabilityVerdict] = {}
+        self._expected_trials: set[str] = set()   # trial ids evaluate_gaits is waiting for
         self._busy = False
         if recorder is None:
             from rclpy.parameter import Parameter
@@ -99,17 +108,31 @@ class OptimizerNode(Node):
 
     # ---- topics -------------------------------------------------------------------------
     def _on_robot_gait(self, msg):
-        with self._lock:
-            self._robot_gait = msg
+        self._on_reference(ROBOT_TOPIC, msg)
 
     def _on_human_reference(self, msg):
+        self._on_reference(HUMAN_TOPIC, msg)
+
+    def _on_reference(self, topic: str, msg: JointTrajectory):
         with self._lock:
-            self._human_reference = msg
+            reason = self._references.update(topic, msg)
+        if reason is not None:
+            self.get_logger().error(f"refused a {topic} message (goals are rejected until good data "
+                                    f"arrives): {reason}")
+
+    def references(self):
+        """``(pair, reason)``: the (robot, human) JointTrajectory messages when both are good and
+        line up, else None; ``reason``: why they cannot be used (None if usable or not yet in)."""
+        with self._lock:
+            return self._references.status()
 
     def _on_verdict(self, msg: StabilityVerdict):
+        # Only verdicts of trials this node waits for: those of other clients' trials (ExecuteGait
+        # goals sent straight to a worker) would otherwise pile up here for ever.
         if msg.repetition == -1:
             with self._lock:
-                self._verdicts[msg.trial_id] = msg
+                if msg.trial_id in self._expected_trials:
+                    self._verdicts[msg.trial_id] = msg
 
     # ---- goals --------------------------------------------------------------------------
     def _on_goal(self, goal: OptimizeGait.Goal):
@@ -119,6 +142,10 @@ class OptimizerNode(Node):
             self.get_logger().error(f"rejected OptimizeGait goal: {exc}")
             return GoalResponse.REJECT
         with self._lock:
+            _, reason = self._references.status()
+            if reason is not None:
+                self.get_logger().error(f"rejected OptimizeGait goal: the references cannot be used: {reason}")
+                return GoalResponse.REJECT
             if self._busy:
                 self.get_logger().error("rejected OptimizeGait goal: another optimisation is running (one at a time)")
                 return GoalResponse.REJECT
@@ -126,24 +153,41 @@ class OptimizerNode(Node):
         return GoalResponse.ACCEPT
 
     def wait_references(self, goal_handle, timeout_s: float = 60.0):
-        """(/robot_gait, /human_reference) once both are in and have the same length."""
+        """(/robot_gait, /human_reference) once both are in, checked and lining up
+        (``references.ReferenceState``). RuntimeError with the reason at once when the latest
+        message of a topic was refused, or when no usable pair arrives within ``timeout_s``."""
         deadline = time.monotonic() + timeout_s
+        reason, absent = None, []
         while time.monotonic() < deadline:
             with self._lock:
-                robot, human = self._robot_gait, self._human_reference
-            if robot is not None and human is not None and len(robot.points) == len(human.points):
-                return robot, human
+                pair, reason = self._references.status()
+                absent = self._references.absent()
+                refused = self._references.refused()
+            if pair is not None:
+                return pair
+            if refused is not None:
+                raise RuntimeError(f"the references cannot be used: {refused}")
             if goal_handle.is_cancel_requested:
                 raise Cancelled()
             time.sleep(0.05)
-        raise RuntimeError("no /robot_gait and matching /human_reference received within "
-                           f"{timeout_s:.0f} s (are gait_sim_node and mocap_preprocessor_node running?)")
+        raise RuntimeError(f"no usable /robot_gait and /human_reference within {timeout_s:.0f} s "
+                           f"({reason or 'missing: ' + ', '.join(absent)}; are gait_sim_node and "
+                           "mocap_preprocessor_node running?)")
 
     def _execute(self, goal_handle):
         from gait_optimizer_node.run import OptimizationRun
         try:
             run = OptimizationRun(self, goal_handle)
             return run.execute()
+        except (Cancelled, OptimizationCancelled):
+            # cancelled outside the optimiser's loop (waiting for the references, the initial gait's
+            # evaluation, the final verification): no result gait to return
+            self.get_logger().info("optimisation cancelled before it had a result")
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            return OptimizeGait.Result(message="cancelled before the optimisation had a result")
         except Exception as exc:  # the server stays up; the client gets the reason
             self.get_logger().error(f"optimisation failed: {exc}")
             goal_handle.abort()
@@ -172,58 +216,67 @@ class OptimizerNode(Node):
         for w in workers:
             if not w.wait_for_server(timeout_sec=30.0):
                 raise RuntimeError(f"ExecuteGait server {w._action_name} not available")
-        pending = list(range(len(gaits)))
-        results: list[Evaluation | None] = [None] * len(gaits)
-        inflight: dict[int, dict] = {}  # worker index -> state
-        while pending or inflight:
-            if goal_handle.is_cancel_requested:
-                for state in inflight.values():
-                    if state.get("handle") is not None:
-                        state["handle"].cancel_goal_async()
-                raise Cancelled()
-            for wi, worker in enumerate(workers):
-                if wi in inflight or not pending:
-                    continue
-                k = pending.pop(0)
-                goal = ExecuteGait.Goal(trial_id=trial_ids[k], gait=gaits[k], repetitions=repetitions,
-                                        seed=int(seeds[k]) % 2**32, use_seed=True, stabilizer=stabilizer)
-                inflight[wi] = {"k": k, "send": worker.send_goal_async(goal), "handle": None,
-                                "result": None, "t_result": None}
-            for wi in list(inflight):
-                state = inflight[wi]
-                k = state["k"]
-                if state["handle"] is None and state["send"].done():
-                    handle = state["send"].result()
-                    if not handle.accepted:
-                        raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} rejected trial {trial_ids[k]}")
-                    state["handle"] = handle
-                    state["result"] = handle.get_result_async()
-                if state["result"] is not None and state["result"].done():
-                    wrapped = state["result"].result()
-                    res = wrapped.result
-                    if wrapped.status != GoalStatus.STATUS_SUCCEEDED:
-                        # A simulator failure is not a stability verdict: stop with its reason.
-                        raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} did not execute trial "
-                                           f"{trial_ids[k]} (status {wrapped.status}): {res.message}")
-                    if state["t_result"] is None:
-                        state["t_result"] = time.monotonic()
-                    with self._lock:
-                        verdict = self._verdicts.pop(trial_ids[k], None)
-                    timed_out = time.monotonic() - state["t_result"] > self._verdict_timeout_s
-                    if verdict is None and not timed_out:
+        ids = set(trial_ids)
+        with self._lock:                      # _on_verdict keeps verdicts of these trials only
+            self._expected_trials |= ids
+        try:
+            pending = list(range(len(gaits)))
+            results: list[Evaluation | None] = [None] * len(gaits)
+            inflight: dict[int, dict] = {}  # worker index -> state
+            while pending or inflight:
+                if goal_handle.is_cancel_requested:
+                    for state in inflight.values():
+                        if state.get("handle") is not None:
+                            state["handle"].cancel_goal_async()
+                    raise Cancelled()
+                for wi, worker in enumerate(workers):
+                    if wi in inflight or not pending:
                         continue
-                    if verdict is None:
-                        self.get_logger().warning(f"no stability verdict for {trial_ids[k]}: counted unstable")
-                        stable, reason, min_reg = False, "no /stability_verdict received", float("nan")
-                    else:
-                        stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
-                    if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
-                        stable = False
-                    results[k] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
-                                            list(res.lateral_swing), list(res.forward_distance), trial_ids[k])
-                    del inflight[wi]
-            time.sleep(0.002)
-        return results
+                    k = pending.pop(0)
+                    goal = ExecuteGait.Goal(trial_id=trial_ids[k], gait=gaits[k], repetitions=repetitions,
+                                            seed=int(seeds[k]) % 2**32, use_seed=True, stabilizer=stabilizer)
+                    inflight[wi] = {"k": k, "send": worker.send_goal_async(goal), "handle": None,
+                                    "result": None, "t_result": None}
+                for wi in list(inflight):
+                    state = inflight[wi]
+                    k = state["k"]
+                    if state["handle"] is None and state["send"].done():
+                        handle = state["send"].result()
+                        if not handle.accepted:
+                            raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} rejected trial {trial_ids[k]}")
+                        state["handle"] = handle
+                        state["result"] = handle.get_result_async()
+                    if state["result"] is not None and state["result"].done():
+                        wrapped = state["result"].result()
+                        res = wrapped.result
+                        if wrapped.status != GoalStatus.STATUS_SUCCEEDED:
+                            # A simulator failure is not a stability verdict: stop with its reason.
+                            raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} did not execute trial "
+                                               f"{trial_ids[k]} (status {wrapped.status}): {res.message}")
+                        if state["t_result"] is None:
+                            state["t_result"] = time.monotonic()
+                        with self._lock:
+                            verdict = self._verdicts.pop(trial_ids[k], None)
+                        timed_out = time.monotonic() - state["t_result"] > self._verdict_timeout_s
+                        if verdict is None and not timed_out:
+                            continue
+                        if verdict is None:
+                            self.get_logger().warning(f"no stability verdict for {trial_ids[k]}: counted unstable")
+                            stable, reason, min_reg = False, "no /stability_verdict received", float("nan")
+                        else:
+                            stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
+                        if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
+                            stable = False
+                        results[k] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
+                                                list(res.lateral_swing), list(res.forward_distance), trial_ids[k])
+                        del inflight[wi]
+                time.sleep(0.002)
+            return results
+        finally:
+            with self._lock:
+                self._expected_trials -= ids
+                for trial_id in ids:          # a verdict of a cancelled / failed trial
+                    self._verdicts.pop(trial_id, None)
 
     def publish_progress(self, msg: OptimizationProgress):
         msg.header.stamp = self.get_clock().now().to_msg()

@@ -38,6 +38,19 @@ def test_explicit_values_are_kept():
     ({"balance": "zmp"}, "unknown balance"),
     ({"confirmations": -2}, "confirmations"),
     ({"confirmations": 11}, "confirmations"),
+    # non-finite floats, huge budgets: refused with the field named
+    ({"delta_alpha": float("inf")}, "delta_alpha must be a finite number"),
+    ({"delta_alpha": float("-inf")}, "delta_alpha must be a finite number"),
+    ({"method": "policy_gradient", "step_size": float("nan")}, "step_size must be a finite number"),
+    ({"step_size": float("inf")}, "step_size must be a finite number"),
+    ({"convergence_threshold": float("nan")}, "convergence_threshold must be a finite number"),
+    ({"convergence_threshold": float("inf")}, "convergence_threshold must be a finite number"),
+    ({"max_iterations": 10_001}, r"max_iterations must be in \[1, 10000\]"),
+    ({"max_iterations": 2**32 - 1}, "max_iterations"),
+    ({"candidates": 1001}, "candidates"),
+    ({"method": "cma_es", "candidates": 2**32 - 1}, "candidates"),
+    ({"repetitions": 101}, "repetitions"),
+    ({"repetitions": 2**32 - 1}, "repetitions"),
 ])
 def test_bad_goals_name_the_problem(fields, word):
     with pytest.raises(GoalError, match=word):
@@ -59,3 +72,11 @@ def test_confirmations_default_to_one_and_minus_one_is_the_paper():
     assert resolve_goal(goal()).confirmations == 1
     assert resolve_goal(goal(confirmations=-1)).confirmations == 0
     assert resolve_goal(goal(confirmations=3)).confirmations == 3
+
+
+def test_the_bounds_themselves_are_accepted():
+    from gait_optimizer_node.goals import MAX_CANDIDATES, MAX_ITERATIONS, MAX_REPETITIONS
+    g = resolve_goal(goal(max_iterations=MAX_ITERATIONS, candidates=MAX_CANDIDATES, repetitions=MAX_REPETITIONS))
+    assert (g.max_iterations, g.candidates, g.repetitions) == (MAX_ITERATIONS, MAX_CANDIDATES, MAX_REPETITIONS)
+    # a field the method does not use is still checked, and 0 still means the default
+    assert resolve_goal(goal(step_size=0.0, convergence_threshold=0.0)).step_size == 0.0
