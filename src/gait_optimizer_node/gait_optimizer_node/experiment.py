@@ -25,6 +25,7 @@ import sys
 import numpy as np
 
 from gait_optimizer_node.goals import METHODS, PAPER_DEFAULTS
+from gait_optimizer_node.verification import verified_best
 
 PAPER_METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient")
 
@@ -128,23 +129,43 @@ def run_experiment(args) -> pathlib.Path:
                                      confirmations=args.confirmations, **problem.optimizer_params(method))
                 res = opt.optimize(evaluator, max_iterations=args.max_iterations,
                                    max_evaluations=args.max_evaluations)
-                # re-verified on fresh noise: a seed stream no optimisation run uses
+                # re-verified on fresh noise (a seed stream no optimisation run uses), stepping back
+                # through the accepted gaits as the action server does (verification.verified_best)
                 evaluator.reset(seed * 7919 + 101 * (mi + 1) + 500_009)
-                final = evaluator.evaluate_full([res.alpha], repetitions=args.verify_runs)[0]
+                v = verified_best(res.alpha, res.similarity, res.history,
+                                  lambda a: evaluator.evaluate_full([a], repetitions=args.verify_runs)[0],
+                                  runs=args.verify_runs)
+                final = v.tried[0][2]           # the search's own best gait
                 swing1 = float(np.mean(final.lateral_swing))
+                swing_v = float(np.mean(v.evaluation.lateral_swing)) if v.stable else math.nan
                 rows.append({"method": method, "restart": r, "seed": seed, "similarity": res.similarity,
                              "iterations": res.iterations, "evaluations": res.evaluations,
                              "final_stable": final.stable, "final_falls": final.falls,
                              "verify_runs": args.verify_runs, "lateral_swing_initial_m": swing0,
                              "lateral_swing_final_m": swing1,
                              "lateral_swing_change_pct": 100 * (swing1 - swing0) / swing0 if swing0 > 0 else math.nan,
-                             **{f"alpha_{g}": a for g, a in zip(problem.group_names, res.alpha)}})
+                             "verified_similarity": v.similarity if v.stable else 0.0,
+                             "verified_tries": len(v.tried),
+                             "verified_lateral_swing_change_pct": 100 * (swing_v - swing0) / swing0 if swing0 > 0 else math.nan,
+                             **{f"alpha_{g}": a for g, a in zip(problem.group_names, res.alpha)},
+                             **{f"verified_alpha_{g}": (a if v.stable else 0.0)
+                                for g, a in zip(problem.group_names, v.alpha)}})
                 histories[(method, r)] = res.history
                 bar.set_postfix(method=method, similarity=f"{res.similarity:.3f}")
                 bar.update(1)
     bar.close()
     _write_outputs(out, rows, histories, problem, args, plot_alpha_history)
     return out
+
+
+def _mean_ci_text(values) -> str:
+    mean, lo, hi = mean_ci95(values)
+    return f"{mean:.4f} [{lo:.4f}, {hi:.4f}]"
+
+
+def _nanmean_pct(values) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"{np.nanmean(v):+.2f} %" if np.any(np.isfinite(v)) else "—"
 
 
 def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
@@ -157,8 +178,9 @@ def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
         w.writerows(rows)
     by = {m: [r for r in rows if r["method"] == m] for m in args.methods}
     sims = {m: [r["similarity"] for r in rs] for m, rs in by.items()}
-    lines = [f"| method | restarts | mean similarity | 95 % CI | mean evaluations | final gait stable ({args.verify_runs} fresh runs) | lateral swing change |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [f"| method | restarts | mean similarity | 95 % CI | mean evaluations | final gait stable ({args.verify_runs} fresh runs) | lateral swing change "
+             f"| mean verified similarity [95 % CI] | verified >= 0.30 with knee >= 0.5 | verified swing change |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     stats = {}
     for m, rs in by.items():
         mean, lo, hi = mean_ci95(sims[m])
@@ -166,7 +188,10 @@ def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
         swing = np.nanmean([r["lateral_swing_change_pct"] for r in rs])
         lines.append(f"| {m} | {len(rs)} | {mean:.4f} | [{lo:.4f}, {hi:.4f}] | "
                      f"{np.mean([r['evaluations'] for r in rs]):.1f} | "
-                     f"{sum(r['final_stable'] for r in rs)}/{len(rs)} | {swing:+.2f} % |")
+                     f"{sum(r['final_stable'] for r in rs)}/{len(rs)} | {swing:+.2f} % | "
+                     f"{_mean_ci_text([r['verified_similarity'] for r in rs])} | "
+                     f"{sum(r['verified_similarity'] >= 0.30 and r['verified_alpha_knee'] >= 0.5 for r in rs)}/{len(rs)} | "
+                     f"{_nanmean_pct([r['verified_lateral_swing_change_pct'] for r in rs])} |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
 
     fig, ax = plt.subplots(figsize=(7, 4))

@@ -12,13 +12,7 @@ from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_t
 from gait_optimizer_node.goals import resolve_goal
 from gait_optimizer_node.optimizers import OptimizationCancelled, make_optimizer
 from gait_optimizer_node.problem import Evaluation
-
-
-#: Fresh-noise runs that verify the final gait, in goals of the evaluation's size (our choice: a gait
-#: that passed five noisy runs once can still fall on new noise; 20 runs at 0 falls is the product's bar).
-VERIFY_RUNS = 20
-#: Accepted gaits tried, best first, until one passes the verification.
-VERIFY_CANDIDATES = 8
+from gait_optimizer_node.verification import VERIFY_RUNS, verified_best
 
 
 def seed_of(goal_seed: int, evaluation_index: int, repetitions: int) -> int:
@@ -69,40 +63,6 @@ class OptimizationRun:
                           lateral_swing=[s for e in parts for s in e.lateral_swing],
                           forward_distance=[s for e in parts for s in e.forward_distance])
 
-    def _verified_best(self, best, similarity: float):
-        """(alpha, similarity, Evaluation, note): the best accepted gait that passes ``_verify``.
-
-        Up to ``VERIFY_CANDIDATES`` of the accepted gaits are tried, best first, at ranks 0, 1, 2, 4,
-        8, ... down the list (neighbouring accepted gaits differ by one small step and tend to fail
-        together; the spacing reaches the earlier, more robust ones within few tries)."""
-        tried = []     # (similarity, alpha, Evaluation)
-        accepted = [(r.similarity, r.alpha) for r in reversed(self.history) if r.accepted]
-        distinct, seen = [], set()
-        for s, a in [(similarity, np.asarray(best, float))] + [(s, np.asarray(a, float)) for s, a in accepted]:
-            key = tuple(np.round(a, 9))
-            if key not in seen and s > 0:
-                seen.add(key)
-                distinct.append((s, a))
-        ranks = sorted({0, 1} | {2 ** k for k in range(1, 12)})
-        queue = [distinct[r] for r in ranks if r < len(distinct)]
-        if not queue:                     # nothing accepted: the result is the initial gait
-            zero = np.zeros_like(np.asarray(best, float))
-            return zero, 0.0, self._verify(zero), "no candidate was accepted; the initial gait"
-        for s, a in queue:
-            ev = self._verify(a)
-            tried.append((s, a, ev))
-            if ev.stable:
-                note = f"verified on {len(ev.lateral_swing)} fresh runs"
-                if len(tried) > 1:
-                    note += (f"; {len(tried) - 1} better gait(s) failed verification "
-                             f"(similarity {tried[0][0]:.3f}: {tried[0][2].reason})")
-                return a, s, ev, note
-            if len(tried) >= VERIFY_CANDIDATES:
-                break
-        # none passed: report the best gait found, marked unstable, with what its runs showed
-        s, a, ev = tried[0]
-        return a, s, ev, f"no accepted gait passed {VERIFY_RUNS} fresh runs ({len(tried)} tried)"
-
     def _on_iteration(self, rec):
         self.history.append(rec)
         names = list(self.problem.group_names)
@@ -152,7 +112,8 @@ class OptimizationRun:
         similarity = float(result.similarity)
         final, note = None, ""
         if not cancelled:
-            best, similarity, final, note = self._verified_best(best, similarity)
+            v = verified_best(best, similarity, self.history, self._verify)
+            best, similarity, final, note = v.alpha, v.similarity, v.evaluation, v.note
             log.info(f"final gait: similarity {similarity:.4f}, {note}")
         optimized = self.problem.gait(best)
         res = OptimizeGait.Result(
