@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 
-from gait_optimizer_node.goals import METHODS, PAPER_DEFAULTS
+from gait_optimizer_node.optimizers import METHODS, method_defaults
 from gait_optimizer_node.verification import verified_best
 
 PAPER_METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient")
@@ -120,7 +120,7 @@ def run_experiment(args) -> pathlib.Path:
         swing0 = float(np.mean(base.lateral_swing))
         bar = tqdm(total=total, desc="restarts", unit="run", dynamic_ncols=True)
         for mi, method in enumerate(args.methods):
-            d_alpha, d_cand, d_eta = PAPER_DEFAULTS[method]
+            d_alpha, d_cand, d_eta = method_defaults(method)
             for r in range(args.restarts):
                 seed = args.seed + r
                 evaluator.reset(seed * 7919 + 101 * (mi + 1))

@@ -8,16 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient", "cma_es")
+from gait_optimizer_node.optimizers import METHODS, method_defaults  # noqa: F401  (METHODS re-exported)
 
-#: method -> (delta_alpha, candidates D, step_size eta); None = not used by the method.
-PAPER_DEFAULTS = {
-    "single_component": (0.05, None, None),
-    "correlation": (0.1, None, None),
-    "hill_climbing": (0.1, 10, None),
-    "policy_gradient": (0.1, 25, 0.2),
-    "cma_es": (0.1, 8, None),  # our choice: sigma0 = delta_alpha, population D = 8
-}
 DEFAULT_MAX_ITERATIONS = 40
 #: Method-specific iteration budgets where the default differs: hill climbing with the balance
 #: filter reaches its plateau in ~25 iterations, and 30 keeps the main job within 10 minutes.
@@ -75,7 +67,7 @@ def resolve_goal(goal) -> ResolvedGoal:
     method = str(goal.method).strip()
     if method not in METHODS:
         raise GoalError(f"unknown method '{goal.method}': expected one of {', '.join(METHODS)}")
-    d_alpha, d_cand, d_eta = PAPER_DEFAULTS[method]
+    d_alpha, d_cand, d_eta = method_defaults(method)
     delta_alpha = float(goal.delta_alpha) or d_alpha
     if not (0.0 < delta_alpha <= 1.0) or delta_alpha != delta_alpha:
         raise GoalError(f"delta_alpha must be in (0, 1], got {goal.delta_alpha}")

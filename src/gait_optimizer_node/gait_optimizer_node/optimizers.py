@@ -48,18 +48,6 @@ import numpy as np
 
 from gait_optimizer_node.similarity import GROUP_NAMES, similarity as _similarity
 
-METHODS: tuple[str, ...] = ("single_component", "correlation", "hill_climbing",
-                            "policy_gradient", "cma_es")
-
-#: The paper's parameters (CMA-ES is ours: sigma0 and population like HC's Δα and D).
-PAPER_DEFAULTS: dict[str, dict[str, float]] = {
-    "single_component": {"delta_alpha": 0.05},
-    "correlation": {"delta_alpha": 0.1},
-    "hill_climbing": {"delta_alpha": 0.1, "candidates": 10},
-    "policy_gradient": {"delta_alpha": 0.1, "candidates": 25, "step_size": 0.2},
-    "cma_es": {"delta_alpha": 0.1, "candidates": 10},
-}
-
 Evaluate = Callable[[list], list]
 
 _EPS = 1e-12
@@ -648,7 +636,8 @@ class CMAESOptimizer(BaseOptimizer):
     ranked by its distance from the best stable point so the search distribution is pulled
     back toward the feasible region instead of toward the human gait). Bounds [0, 1] via
     cma's BoundTransform; sigma0 = ``delta_alpha`` (default 0.1); population = ``candidates``
-    (default 10, HC's D), all evaluated in one ``evaluate`` call. The current gait is the best
+    (default 8, our choice: every generation is 4 rounds of 2 sim workers), all evaluated in one
+    ``evaluate`` call. The current gait is the best
     stable candidate seen. cma draws from numpy's global generator, reseeded by cma from a
     seed drawn from our Generator at the start of ``optimize`` (deterministic per seed).
     Converged also when cma's own stop criteria fire (tolx, tolfun, ...).
@@ -656,7 +645,7 @@ class CMAESOptimizer(BaseOptimizer):
 
     method = "cma_es"
     default_delta_alpha = 0.1
-    default_candidates = 10
+    default_candidates = 8
 
     def __init__(self, weights, *, candidates: Optional[int] = None, **kwargs):
         super().__init__(weights, **kwargs)
@@ -704,6 +693,20 @@ _CLASSES = {
     "policy_gradient": PolicyGradientOptimizer,
     "cma_es": CMAESOptimizer,
 }
+
+#: The optimisers by name, in the order the paper introduces them (CMA-ES is ours).
+METHODS: tuple[str, ...] = tuple(_CLASSES)
+
+
+def method_defaults(method: str) -> tuple[float, Optional[int], Optional[float]]:
+    """(delta_alpha, candidates D, step_size eta) of ``method`` (None = not used by it): the
+    paper's parameters for SC, Cor, HC and PG, ours for CMA-ES. The one place they are decided."""
+    if method not in _CLASSES:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    cls = _CLASSES[method]
+    return (cls.default_delta_alpha, getattr(cls, "default_candidates", None),
+            getattr(cls, "default_step_size", None))
+
 
 _COMMON = {"delta_alpha", "seed", "batch_size", "convergence_threshold", "convergence_window",
            "max_failures", "decrease_factor", "min_delta_alpha", "initial_alpha", "group_names",

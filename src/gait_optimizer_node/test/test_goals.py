@@ -80,3 +80,17 @@ def test_the_bounds_themselves_are_accepted():
     assert (g.max_iterations, g.candidates, g.repetitions) == (MAX_ITERATIONS, MAX_CANDIDATES, MAX_REPETITIONS)
     # a field the method does not use is still checked, and 0 still means the default
     assert resolve_goal(goal(step_size=0.0, convergence_threshold=0.0)).step_size == 0.0
+
+
+def test_goal_defaults_are_the_optimisers_own():
+    import numpy as np
+    from gait_optimizer_node.optimizers import METHODS, make_optimizer
+    for m in METHODS:
+        g = resolve_goal(goal(method=m))
+        extra = {"cor_robot": np.eye(11), "cor_human": np.eye(11)} if m == "correlation" else {}
+        o = make_optimizer(m, np.ones(11), **extra)
+        assert g.delta_alpha == o.delta_alpha0
+        if hasattr(o, "candidates"):
+            assert g.candidates == o.candidates
+        if hasattr(o, "step_size"):
+            assert g.step_size == o.step_size
