@@ -1,5 +1,7 @@
 """`ros2 run` (the real one, or the project's shim where ros2cli is absent) finds the workspace's
-executables through the ament index and passes arguments through."""
+executables through the ament index and passes arguments through; every entry point fails fast on
+bad arguments (one line, exit code 2) and ends cleanly on a signal (tests/test_sigint_startup.py
+has Ctrl-C at random moments of start-up)."""
 import shutil
 import subprocess
 
@@ -63,3 +65,52 @@ def test_sigint_to_ros2_run_reaches_the_node_and_waits_for_it():
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+# ---- bad arguments: one clear line on stderr, no traceback, exit code 2 (issue 11) ----------
+@pytest.mark.parametrize("argv, expected", [
+    (["gait_optimizer_node", "graph", "--workers", "-1"], "--workers: must be >= 1, got -1"),
+    (["gait_optimizer_node", "graph", "--workers", "x"], "--workers: not an integer: 'x'"),
+    (["gait_optimizer_node", "graph", "--bogus"], "unrecognized arguments: --bogus"),
+    (["gait_optimizer_node", "graph", "--ros-args", "-r"], "invalid ROS arguments"),
+    (["gait_sim_node", "sim", "--bogus"], "unrecognized arguments: --bogus"),
+    (["gait_sim_node", "sim", "--ros-args", "-p", "seed:=abc"], "seed"),
+    (["stability_monitor_node", "monitor", "--ros-args", "-p", "threshold:=abc"], "threshold"),
+    (["mocap_preprocessor_node", "preprocessor", "--ros-args", "-p", "cycles:=0"], "cycles"),
+    (["gait_optimizer_node", "optimizer", "--ros-args", "-p", "sim_namespaces:=5"], "sim_namespaces"),
+    (["gait_optimizer_node", "optimize", "--workers", "-1"], "--workers must be >= 0"),
+])
+def test_bad_arguments_fail_fast_in_one_line(argv, expected):
+    proc = _ros2("run", *argv, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and not line.startswith("[")]
+    assert len(lines) == 1 and expected in lines[0], proc.stderr
+
+
+@pytest.mark.parametrize("package, exe", [("gait_sim_node", "sim"), ("stability_monitor_node", "monitor"),
+                                          ("mocap_preprocessor_node", "preprocessor"),
+                                          ("gait_optimizer_node", "optimizer"), ("gait_optimizer_node", "graph")])
+def test_node_executables_have_help(package, exe):
+    proc = _ros2("run", package, exe, "--help")
+    assert proc.returncode == 0 and f"usage: ros2 run {package} {exe}" in proc.stdout, proc.stderr
+
+
+@pytest.mark.parametrize("sig, code, word", [("SIGTERM", 143, "terminated"), ("SIGINT", 130, "interrupted")])
+def test_signal_to_a_waiting_optimize_client_exits_in_one_line(sig, code, word):
+    # no server in this ROS domain: the client waits for /optimize_gait until the signal
+    import signal as _signal
+    import time as _time
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "optimize", "--server-timeout", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _time.sleep(3.0)
+        proc.send_signal(getattr(_signal, sig))
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == code, out + err
+    assert "Traceback" not in out + err
+    assert err.strip() == f"optimize: {word} while waiting for /optimize_gait", err

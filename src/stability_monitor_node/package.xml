@@ -14,6 +14,8 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- gait_sim_node.spin: how every node executable handles signals and spins -->
+  <exec_depend>gait_sim_node</exec_depend>
   <!-- PyPI-only dependencies (mujoco, dtaidistance, cma, rosbags) come from requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>

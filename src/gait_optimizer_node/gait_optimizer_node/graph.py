@@ -12,8 +12,11 @@ launch file on a full ROS 2 install (same nodes, same parameters).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
+
+from gait_sim_node import spin
+
+PROG = "ros2 run gait_optimizer_node graph"
 
 
 def worker_namespaces(workers: int) -> list[str]:
@@ -23,11 +26,23 @@ def worker_namespaces(workers: int) -> list[str]:
     return [""] if workers == 1 else [f"/sim{k}" for k in range(workers)]
 
 
+def _workers(text: str) -> int:
+    """``--workers``: an integer >= 1 (checked before rclpy is initialised)."""
+    try:
+        workers = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if workers < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {workers}")
+    return workers
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ros2 run gait_optimizer_node graph",
-                                description="Run the gait optimisation graph (sim workers, preprocessor, "
-                                            "monitor, optimizer) in one process until Ctrl-C.")
-    p.add_argument("--workers", type=int, default=2, help="simulator workers evaluating candidates in parallel")
+    """The graph's options; an error is one line (``<prog>: error: ...``), exit code 2."""
+    p = spin.ArgumentParser(prog=PROG,
+                            description="Run the gait optimisation graph (sim workers, preprocessor, "
+                                        "monitor, optimizer) in one process until Ctrl-C (or SIGTERM).")
+    p.add_argument("--workers", type=_workers, default=2, help="simulator workers evaluating candidates in parallel")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH / MVNX); default: the built-in normative human gait")
     p.add_argument("--format", default="auto", choices=("auto", "bvh", "mvnx"), help="format of --reference files")
@@ -112,40 +127,18 @@ class GraphExecutors:
 
 
 def init_ros(args=None) -> None:
-    """``rclpy.init`` with Ctrl-C and SIGTERM turned into a clean ``rclpy.shutdown``.
-
-    rclpy's own handler raises KeyboardInterrupt wherever the main thread happens to be (in the
-    middle of creating an executor, say), which can leave threads and nodes half torn down; here
-    a signal only ends the context, and ``spin_nodes`` then shuts everything down in order.
-    """
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    """``rclpy.init`` with SIGINT / SIGTERM handlers that only set a flag (``gait_sim_node.spin``:
+    a handler that calls rclpy can deadlock on a lock its own thread holds, issue 10);
+    ``spin_nodes`` sees the flag and shuts everything down in order."""
+    spin.install_signal_handlers()
+    spin.init_ros(args)
 
 
-def spin_nodes(nodes) -> None:
-    """Spin ``nodes`` (see GraphExecutors) until the context ends (``init_ros``'s signals), then
-    shut every node down cleanly (an open recording is closed first)."""
-    import time
-
-    import rclpy
-    try:
-        runner = GraphExecutors(nodes)
-    except Exception:
-        for node in nodes:  # a signal ended the context before the executors existed
-            node.destroy_node()
-        if rclpy.ok():
-            raise
-        return
-    try:
-        runner.start()
-        while rclpy.ok() and runner.alive():
-            time.sleep(0.1)
-    finally:
-        runner.shutdown()
-        rclpy.try_shutdown()
+def spin_nodes(nodes) -> int:
+    """Spin ``nodes`` with GraphExecutors until SIGINT / SIGTERM or the end of the context, then
+    end the context and shut every node down in order (an open recording is closed first); see
+    ``gait_sim_node.spin.spin_nodes``."""
+    return spin.spin_nodes(nodes, runner=GraphExecutors)
 
 
 def make_nodes(args, context=None) -> list:
@@ -188,26 +181,17 @@ def make_nodes(args, context=None) -> list:
 
 
 def main(argv=None) -> int:
-    import rclpy
-    from rclpy.utilities import remove_ros_args
-
-    args = build_parser().parse_args(remove_ros_args(sys.argv if argv is None else ["graph", *argv])[1:])
-    try:
-        worker_namespaces(args.workers)
-    except ValueError as exc:
-        print(f"graph: {exc}", file=sys.stderr)
-        return 2
-    init_ros()
-    try:
+    """``ros2 run gait_optimizer_node graph [options] [--ros-args ...]``: exit code 0 after Ctrl-C /
+    SIGTERM, 2 for bad options or parameters (one line), 1 when the graph cannot start
+    (``gait_sim_node.spin.run_main``)."""
+    def make(args):
         nodes = make_nodes(args)
-    except Exception as exc:
-        print(f"graph: cannot start: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    nodes[-1].get_logger().info(f"graph up: {len(nodes)} nodes; send goals with "
-                                "`ros2 run gait_optimizer_node optimize`; Ctrl-C to stop")
-    spin_nodes(nodes)
-    return 0
+        nodes[-1].get_logger().info(f"graph up: {len(nodes)} nodes; send goals with "
+                                    "`ros2 run gait_optimizer_node optimize`; Ctrl-C to stop")
+        return nodes
+
+    return spin.run_main(PROG, make, sys.argv if argv is None else ["graph", *argv], parser=build_parser(),
+                         runner=GraphExecutors)
 
 
 if __name__ == "__main__":

@@ -37,8 +37,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv if argv is not None else _strip_ros_args(sys.argv[1:]))
-    from gait_optimizer_node.optimize_run import run_client  # rclpy only after --help is handled
-    return run_client(args)
+    try:
+        from gait_optimizer_node.optimize_run import run_client  # rclpy only after --help is handled
+        return run_client(args)
+    except KeyboardInterrupt:   # Ctrl-C before run_client installed its handlers
+        print("optimize: interrupted", file=sys.stderr)
+        return 130
 
 
 def _strip_ros_args(argv):

@@ -2,11 +2,18 @@
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 
 
 def run_client(args) -> int:
+    # Ctrl-C / SIGTERM only set a flag from here on (gait_sim_node.spin, issue 10); the loops
+    # below poll it: the first Ctrl-C cancels the goal and waits for the best stable gait so far,
+    # a second one (or SIGTERM) cancels it and quits at once (exit code 130 / 143, one line).
+    from gait_sim_node import spin
+    spin.install_signal_handlers(force_exit=False)
+
     import rclpy
     from rclpy.action import ActionClient
     from tqdm import tqdm
@@ -30,13 +37,21 @@ def run_client(args) -> int:
         print(f"optimize: invalid goal: {exc}", file=sys.stderr)
         return 2
 
-    rclpy.init()
+    from rclpy.executors import ExternalShutdownException
+    try:
+        spin.init_ros()
+    except spin.UsageError as exc:
+        print(f"optimize: {exc}", file=sys.stderr)
+        return 2
     node = rclpy.create_node("optimize_client")
     client = ActionClient(node, OptimizeGait, "/optimize_gait")
     bar = None
+    handle = None
     try:
         deadline = time.monotonic() + args.server_timeout
         while not client.server_is_ready():
+            if spin.stop_requested():
+                return _leave(node, None, spin.SIGNALS.last, WAITING)
             if time.monotonic() > deadline:
                 print("optimize: no /optimize_gait server. Start the graph first: "
                       "ros2 run gait_optimizer_node graph", file=sys.stderr)
@@ -51,41 +66,79 @@ def run_client(args) -> int:
             bar.refresh()
 
         send = client.send_goal_async(goal, feedback_callback=on_feedback)
-        rclpy.spin_until_future_complete(node, send)
+        give_up = None                # a signal while the goal is being sent: wait a little for
+        while not send.done():        # the answer, so that an accepted goal can be cancelled
+            if spin.stop_requested() and give_up is None:
+                give_up = time.monotonic() + 5.0
+            if give_up is not None and time.monotonic() > give_up:
+                bar.close()
+                return _leave(node, None, spin.SIGNALS.last, "before the server answered")
+            rclpy.spin_once(node, timeout_sec=0.1)
         handle = send.result()
         if handle is None or not handle.accepted:
             bar.close()
+            if spin.stop_requested():
+                return _leave(node, None, spin.SIGNALS.last, "")
             print("optimize: the server rejected the goal (another optimisation running? see its log)",
                   file=sys.stderr)
             return 4
         result_future = handle.get_result_async()
-        cancelled = False
+        seen = 0
+        server_seen = time.monotonic()
         while not result_future.done():
-            try:
-                rclpy.spin_once(node, timeout_sec=0.1)
-            except KeyboardInterrupt:
-                if not cancelled:
-                    cancelled = True
-                    bar.write("Ctrl-C: cancelling, waiting for the best stable gait so far (Ctrl-C again to quit)")
-                    handle.cancel_goal_async()
-                else:
-                    raise
+            if client.server_is_ready():
+                server_seen = time.monotonic()
+            elif time.monotonic() - server_seen > SERVER_GONE_S:
+                bar.close()
+                print(f"\noptimize: the /optimize_gait server went away ({SERVER_GONE_S:.0f} s unseen) "
+                      "before the result came", file=sys.stderr)
+                return 1
+            if spin.SIGNALS.count > seen:
+                seen = spin.SIGNALS.count
+                if seen > 1 or spin.SIGNALS.last == signal.SIGTERM:
+                    bar.close()
+                    return _leave(node, handle, spin.SIGNALS.last, "")
+                bar.write("Ctrl-C: cancelling, waiting for the best stable gait so far (Ctrl-C again to quit)")
+                handle.cancel_goal_async()
+            rclpy.spin_once(node, timeout_sec=0.1)
         bar.close()
         wrapped = result_future.result()
         res = wrapped.result
         status = {4: "succeeded", 5: "canceled", 6: "aborted"}.get(wrapped.status, str(wrapped.status))
         print_result(res, status)
         return 0 if wrapped.status in (4, 5) else 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:         # only if a handler other than ours raised it
         print("\noptimize: interrupted", file=sys.stderr)
         return 130
+    except ExternalShutdownException:
+        print("\noptimize: ROS was shut down before the result came", file=sys.stderr)
+        return 1
     finally:
         if bar is not None:
             bar.close()
         client.destroy()
         node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
+
+
+WAITING = "while waiting for /optimize_gait"
+SERVER_GONE_S = 15.0      # the server unseen this long while a goal runs: it has gone (killed, crashed)
+
+
+def _leave(node, handle, signum: int, when: str) -> int:
+    """Quit after SIGINT / SIGTERM: cancel the running goal (waiting up to 3 s for the server's
+    answer), say so in one line; exit code 128 + signal number."""
+    import rclpy
+    what = "terminated" if signum == signal.SIGTERM else "interrupted"
+    line = f"optimize: {what}" + (f" {when}" if when else "")
+    if handle is not None:
+        cancel = handle.cancel_goal_async()
+        deadline = time.monotonic() + 3.0
+        while not cancel.done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        line += "; the goal was cancelled" if cancel.done() else "; the goal's cancel request was not answered"
+    print(("\n" if when != WAITING else "") + line, file=sys.stderr)   # after the progress bar
+    return 128 + (signum or signal.SIGINT)
 
 
 def print_result(res, status: str) -> None:

@@ -287,12 +287,21 @@ class OptimizerNode(Node):
         return len(self._workers)
 
 
-def main(args=None):
-    from gait_optimizer_node.graph import init_ros, spin_nodes
-    init_ros(args)
-    node = OptimizerNode()
-    spin_nodes([node.recorder, node])
+def main(args=None) -> int:
+    """``ros2 run gait_optimizer_node optimizer [--ros-args -p sim_namespaces:=[...] ...]``: the
+    /optimize_gait server and its run recorder until Ctrl-C / SIGTERM (exit 0; an open recording
+    is closed first); bad parameters: one line, exit 2 (gait_sim_node.spin)."""
+    from gait_optimizer_node.graph import GraphExecutors
+    from gait_sim_node.spin import node_parser, run_main
+    prog = "ros2 run gait_optimizer_node optimizer"
+
+    def make_nodes(_opts):
+        node = OptimizerNode()        # with a RunRecorder of its own
+        return [node.recorder, node]
+
+    return run_main(prog, make_nodes, args, runner=GraphExecutors, parser=node_parser(
+        prog, "The /optimize_gait action server (one goal at a time), recording every goal to a bag."))
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

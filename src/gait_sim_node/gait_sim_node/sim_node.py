@@ -657,31 +657,16 @@ class SimNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
-    """``ros2 run gait_sim_node sim [--ros-args -r __ns:=/sim1 -p noise:=0.5 ...]``."""
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-
-    rclpy.init(args=args)
-    node = None
-    executor = None
-    try:
-        node = SimNode()
-        # one thread simulates; the others serve goal/cancel requests and parameters meanwhile
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:          # invalid parameters: say which, no traceback
-        print(f"gait_sim: {exc}", flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()        # stops a running trial first
-        if executor is not None:
-            executor.shutdown(timeout_sec=5.0)
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    """``ros2 run gait_sim_node sim [--ros-args -r __ns:=/sim1 -p noise:=0.5 ...]``: one simulator
+    worker until Ctrl-C / SIGTERM (exit 0); bad parameters: one line, exit 2 (gait_sim_node.spin)."""
+    from gait_sim_node.spin import node_parser, run_main
+    prog = "ros2 run gait_sim_node sim"
+    # one thread simulates; the others serve goal/cancel requests and parameters meanwhile
+    # (destroy_node stops a running trial first)
+    return run_main(prog, lambda _opts: [SimNode()], args, num_threads=4, parser=node_parser(
+        prog, "One HOAP-2 simulator worker: the <ns>/execute_gait action server (namespace it for a pool)."))
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

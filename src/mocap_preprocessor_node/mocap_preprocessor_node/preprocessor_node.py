@@ -203,21 +203,13 @@ class PreprocessorNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PreprocessorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(exc, file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """``ros2 run mocap_preprocessor_node preprocessor [--ros-args -p input_files:=[...] ...]``: the
+    preprocessor until Ctrl-C / SIGTERM (exit 0); bad parameters or input: one line, exit 2
+    (gait_sim_node.spin)."""
+    from gait_sim_node.spin import node_parser, run_main
+    prog = "ros2 run mocap_preprocessor_node preprocessor"
+    return run_main(prog, lambda _opts: [PreprocessorNode()], args, parser=node_parser(
+        prog, "The mocap preprocessor: publishes /human_reference for the /robot_gait it receives."))
 
 
 if __name__ == "__main__":

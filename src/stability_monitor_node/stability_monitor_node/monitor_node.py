@@ -183,19 +183,12 @@ class StabilityMonitor(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = StabilityMonitor()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    """``ros2 run stability_monitor_node monitor [--ros-args -p threshold:=0.5 ...]``: the stability
+    monitor until Ctrl-C / SIGTERM (exit 0); bad parameters: one line, exit 2 (gait_sim_node.spin)."""
+    from gait_sim_node.spin import node_parser, run_main
+    prog = "ros2 run stability_monitor_node monitor"
+    return run_main(prog, lambda _opts: [StabilityMonitor()], args, parser=node_parser(
+        prog, "The stability monitor: one /stability_verdict per run and per trial of the sim workers."))
 
 
 if __name__ == "__main__":

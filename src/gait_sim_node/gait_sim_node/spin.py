@@ -1,0 +1,286 @@
+"""How every node executable of the workspace runs: signals, spinning and a clean shutdown.
+
+``ros2 run gait_sim_node sim``, ``mocap_preprocessor_node preprocessor``, ``stability_monitor_node
+monitor``, ``gait_optimizer_node optimizer`` and ``gait_optimizer_node graph`` all have the same
+``main()``, the shape of ros2/examples' minimal_action_server (init, make the nodes, spin; a
+KeyboardInterrupt or an ExternalShutdownException is a normal end; the nodes are destroyed and
+the context is shut down whatever happened)::
+
+    def main(args=None) -> int:
+        from gait_sim_node.spin import run_main
+        return run_main("ros2 run gait_sim_node sim", lambda opts: [SimNode()], args)
+
+Exit codes: 0 after Ctrl-C or SIGTERM (or any other end of the context); 2 for bad arguments or
+parameters (one line on stderr, no traceback); 1 when a node cannot start for another reason or
+a node's executor died; 128 + the signal number when a second Ctrl-C / SIGTERM (more than
+REPEAT_WINDOW_S after the first) ends the process at once, without a clean shutdown: the way
+out of a shutdown that waits for a callback which never returns (``main_job.sh`` sends SIGTERM
+10 s after its SIGINT).
+
+Signals (issue 10). A Python signal handler runs in the main thread between two bytecodes,
+wherever that thread happens to be: possibly inside rclpy holding a Context's lock
+(``rclpy.ok()``, ``Executor.__init__`` -> ``Context.on_shutdown``), or inside a
+``threading.Event``'s condition. A handler that then calls ``rclpy.try_shutdown()`` (or sets an
+Event) waits for a lock its own thread holds, forever. So the handlers here only store plain
+attributes (:data:`SIGNALS`): no lock, no rclpy call, no print. The main thread polls them
+(:func:`stop_requested`, every 0.1 s in :func:`spin_nodes`) and does the rest itself: it ends
+the context, then shuts the executors and nodes down in order. A signal that arrives before the
+executors exist (during ``rclpy.init`` or node construction) is seen right after, and the
+nodes are destroyed without being spun.
+
+This module is in the lowest package so that every node package can use it (they all depend
+on gait_sim_node); it imports rclpy only inside functions.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+
+#: Two deliveries of a signal closer than this are one Ctrl-C: a terminal's Ctrl-C reaches the
+#: whole process group, and ``ros2 run`` forwards it to its child as well.
+REPEAT_WINDOW_S = 0.5
+
+
+class SignalState:
+    """What the handlers have seen. Written only by :func:`_on_signal` (plain stores)."""
+
+    def __init__(self) -> None:
+        self.count = 0            # deliveries, duplicates within REPEAT_WINDOW_S merged
+        self.first = 0            # number of the first signal (0 = none yet)
+        self.last = 0             # number of the latest signal
+        self.last_s = 0.0         # time.monotonic() of the latest counted delivery
+        self.force_exit = True    # a second signal ends the process at once (os._exit)
+
+
+SIGNALS = SignalState()
+HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+def _on_signal(signum, _frame) -> None:
+    # Runs between two bytecodes of the main thread, which may hold any lock right now: no
+    # lock, no rclpy, no print (sys.stderr has a lock); os.write / os._exit are plain syscalls.
+    s = SIGNALS
+    now = time.monotonic()
+    if s.count and now - s.last_s < REPEAT_WINDOW_S:
+        return
+    s.count += 1
+    s.last, s.last_s = signum, now
+    if s.count == 1:
+        s.first = signum
+    elif s.force_exit:
+        try:
+            os.write(2, b"second signal: exiting now, without a clean shutdown\n")
+        except OSError:
+            pass
+        os._exit(128 + signum)
+
+
+def install_signal_handlers(force_exit: bool = True) -> bool:
+    """Route SIGINT and SIGTERM to :data:`SIGNALS`. Only the main thread can install handlers:
+    elsewhere this does nothing and returns False. ``force_exit``: a second signal ends the
+    process at once (nodes); False leaves it to the caller (the ``optimize`` client counts them).
+
+    The handlers stay installed afterwards: a late duplicate (``ros2 run`` forwards the
+    terminal's Ctrl-C) must not raise KeyboardInterrupt while the interpreter exits.
+    Installing them again keeps what they have seen (a signal during the imports between an
+    early installation and ``run_main`` is not lost).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    if any(signal.getsignal(sig) is not _on_signal for sig in HANDLED):
+        SIGNALS.__init__()
+    SIGNALS.force_exit = force_exit
+    for sig in HANDLED:
+        signal.signal(sig, _on_signal)
+    return True
+
+
+def stop_requested() -> int:
+    """The number of the first SIGINT / SIGTERM received since the handlers were installed, 0 if none."""
+    return SIGNALS.first
+
+
+class UsageError(Exception):
+    """Bad command-line or ROS arguments: reported in one line, exit code 2."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse whose errors are one line (``<prog>: error: <message> (see --help)``), exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def node_parser(prog: str, description: str = "") -> ArgumentParser:
+    """The parser of a node executable: no options of its own (only -h); node settings are ROS
+    parameters and remappings after ``--ros-args``."""
+    return ArgumentParser(prog=prog, description=description,
+                          epilog="Node settings are ROS arguments: --ros-args -p NAME:=VALUE -r FROM:=TO ...")
+
+
+def non_ros_args(argv: list) -> list:
+    """``argv`` (program name first) without its ROS arguments; UsageError when they are malformed."""
+    from rclpy.utilities import remove_ros_args
+    try:
+        return remove_ros_args(list(argv))
+    except Exception as exc:      # rclpy's RCLInvalidROSArgsError
+        raise UsageError(f"invalid ROS arguments: {_first_line(exc)}") from None
+
+
+def bad_argument_errors() -> tuple:
+    """Exceptions that mean "bad arguments or parameters" when a node is constructed."""
+    from rclpy.exceptions import NameValidationException, ParameterException
+    return (UsageError, ValueError, ParameterException, NameValidationException)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def init_ros(args=None) -> None:
+    """``rclpy.init`` without rclpy's signal handlers (ours only set flags, see the module doc);
+    UsageError when the ROS arguments are malformed."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    argv = sys.argv if args is None else list(args)
+    non_ros_args(argv)            # one clear line for malformed --ros-args (rcl's own is cryptic)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+
+
+class NodeThreads:
+    """Spin each node with an executor of its own, each in a daemon thread of its own (the
+    layout of ``gait_optimizer_node.graph.GraphExecutors``, which says why). ``num_threads``:
+    the thread count of a MultiThreadedExecutor (for nodes whose callbacks block), for every
+    node (an int) or by node name (a dict); a node with fewer than 2 gets a
+    SingleThreadedExecutor."""
+
+    def __init__(self, nodes, num_threads: int | dict | None = None):
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        self.nodes = list(nodes)
+        self.executors = []
+        self.threads = []
+        self.errors = []
+        for node in self.nodes:
+            n = num_threads.get(node.get_name(), 0) if isinstance(num_threads, dict) else int(num_threads or 0)
+            ex = MultiThreadedExecutor(num_threads=n, context=node.context) if n > 1 \
+                else SingleThreadedExecutor(context=node.context)
+            ex.add_node(node)
+            self.executors.append(ex)
+
+    def _spin(self, executor) -> None:
+        from rclpy.executors import ExternalShutdownException
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+        except Exception as exc:  # a node's bug: say it, the main thread then shuts down
+            self.errors.append(exc)
+            import traceback
+            traceback.print_exc()
+
+    def start(self) -> "NodeThreads":
+        for node, ex in zip(self.nodes, self.executors):
+            t = threading.Thread(target=self._spin, args=(ex,), name=f"spin:{node.get_name()}", daemon=True)
+            t.start()
+            self.threads.append(t)
+        return self
+
+    def alive(self) -> bool:
+        return all(t.is_alive() for t in self.threads)
+
+    def shutdown(self, timeout_s: float = 5.0) -> None:
+        for ex in self.executors:
+            ex.shutdown(timeout_sec=timeout_s)
+        for t in self.threads:
+            t.join(timeout=timeout_s)
+        for node in self.nodes:
+            node.destroy_node()
+
+
+def spin_nodes(nodes, runner=None, poll_s: float = 0.1) -> int:
+    """Spin ``nodes`` until SIGINT / SIGTERM (see the module doc), the end of the context or the
+    death of an executor thread; then end the context and shut the executors and nodes down in
+    order (``runner.shutdown``). ``runner(nodes)`` makes the object that spins them (``start``,
+    ``alive``, ``shutdown``, ``errors``), :class:`NodeThreads` by default. Returns 0, or 1 when
+    an executor died of an exception. Nodes are destroyed in every case."""
+    import rclpy
+    nodes = list(nodes)
+    spinner = None
+    try:
+        if nodes and not stop_requested() and rclpy.ok():
+            spinner = (runner or NodeThreads)(nodes)
+            spinner.start()
+            while not stop_requested() and rclpy.ok() and spinner.alive():
+                time.sleep(poll_s)
+    finally:
+        rclpy.try_shutdown()      # the main thread, outside any rclpy lock: wakes every executor
+        if spinner is not None:
+            spinner.shutdown()
+        else:                     # stopped before the executors existed
+            for node in nodes:
+                node.destroy_node()
+    return 1 if spinner is not None and getattr(spinner, "errors", None) else 0
+
+
+def run_main(prog: str, make_nodes, args=None, *, parser: argparse.ArgumentParser | None = None,
+             runner=None, num_threads: int | dict | None = None) -> int:
+    """The ``main()`` of a node executable: parse, init, make the nodes, spin, shut down.
+
+    ``prog``: the command (``ros2 run <package> <executable>``) for help and error lines.
+    ``make_nodes(opts)``: the nodes to spin, from the parsed non-ROS arguments ``opts``
+    (``parser``'s, default :func:`node_parser`: no options). ``args``: the whole command line,
+    program name first (default ``sys.argv``), ROS arguments included. ``runner`` /
+    ``num_threads``: how the nodes are spun (:func:`spin_nodes`, :class:`NodeThreads`).
+    Returns the exit code (see the module doc); ``--help`` and argparse errors exit from here.
+    """
+    argv = sys.argv if args is None else list(args)
+    install_signal_handlers()
+    parser = parser if parser is not None else node_parser(prog)
+    from rclpy.executors import ExternalShutdownException
+    import rclpy
+    try:
+        opts = parser.parse_args(non_ros_args(argv)[1:])
+        init_ros(argv)
+    except UsageError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:     # only before the handlers were installed: a normal end
+        return 0
+    except Exception as exc:      # rcl could not initialise (environment, middleware)
+        print(f"{prog}: cannot initialise ROS: {_first_line(exc)}", file=sys.stderr)
+        return 1
+    try:
+        nodes = [] if stop_requested() else list(make_nodes(opts))
+        if num_threads and runner is None:
+            return spin_nodes(nodes, runner=lambda ns: NodeThreads(ns, num_threads))
+        return spin_nodes(nodes, runner=runner)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except bad_argument_errors() as exc:
+        print(f"{prog}: {_first_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        print(f"{prog}: cannot start: {type(exc).__name__}: {_first_line(exc)}", file=sys.stderr)
+        return 1
+    finally:
+        rclpy.try_shutdown()
+
+
+def launch(target: str) -> int:
+    """Call ``"package.module:function"`` with the handlers installed before it is imported.
+
+    A console script imports its entry point's module before it can call ``main()``. For the
+    node executables that import takes 0.2-1.6 s (MuJoCo, SciPy), and a Ctrl-C meanwhile meets
+    Python's default handler: a KeyboardInterrupt traceback that no ``main()`` can catch. An
+    entry point whose module is light and calls ``launch("gait_sim_node.sim_node:main")`` has
+    the handlers in place from the first moment (``run_main`` then sees the early signal).
+    """
+    import importlib
+    install_signal_handlers()
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module), name)()
