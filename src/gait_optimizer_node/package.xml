@@ -18,6 +18,9 @@
   <exec_depend>mocap_preprocessor_node</exec_depend>
   <exec_depend>stability_monitor_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- launch/graph.launch.py (ros2 launch on a full ROS 2 install; not needed by `graph`) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <!-- PyPI-only dependencies (mujoco, dtaidistance, cma, rosbags) come from requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>

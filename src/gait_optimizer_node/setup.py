@@ -1,3 +1,5 @@
+import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'gait_optimizer_node'
@@ -9,6 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # ros2 launch gait_optimizer_node graph.launch.py (a full ROS 2 install)
+        ('share/' + package_name + '/launch', glob.glob('launch/*.launch.py')),
     ],
     include_package_data=True,
     install_requires=['setuptools'],
