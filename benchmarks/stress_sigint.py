@@ -14,10 +14,16 @@ and wait ``--timeout`` s for the group to exit. Each start-up is classed:
 - ``before_main``: a KeyboardInterrupt traceback from Python's default SIGINT handler while
   the console script was still importing the executable's module: its ``main()`` had not run
   yet, so nothing in it can catch that (see ``gait_sim_node.spin.launch``);
+- ``lost_before_main``: still running after ``--timeout`` s, and a second SIGINT then ended it
+  with exit code 0: the first one never reached the handlers (main() would have shut down at
+  once), it was lost before main() installed them: a KeyboardInterrupt from Python's default
+  handler inside a C extension's import was swallowed there (seen on ~1 in 150 Ctrl-Cs of the
+  optimizer's 0.2-0.55 s import window). Same cure as ``before_main``;
 - ``traceback``: it exited, but printed another traceback;
 - ``bad_exit``: it exited with another code;
 - ``orphan``: ``ros2 run`` exited, a process of its group was still alive (killed);
-- ``hang``: still running after ``--timeout`` s (the group is killed with SIGKILL).
+- ``hang``: still running after ``--timeout`` s, and not ended cleanly by a second SIGINT either
+  (exit code 130 from the handlers' forced exit, or still running: the group is killed).
 
 Prints one line per executable with the counts, and the outputs of the first non-clean runs.
 Exit code 0 when every run was clean. DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE
@@ -58,7 +64,7 @@ ENTRY_POINTS = {
 #: exit codes of a clean Ctrl-C: 0 (the node shut down); 254 (``ros2 run``'s code for a child
 #: killed by SIGINT: sys.exit(-2)) or 130 (a shell's) when the signal came before Python started
 CLEAN_CODES = (0, 130, 254)
-OUTCOMES = ("clean", "before_main", "traceback", "bad_exit", "orphan", "hang")
+OUTCOMES = ("clean", "before_main", "lost_before_main", "traceback", "bad_exit", "orphan", "hang")
 
 
 def raised_before_main(output: str) -> bool:
@@ -137,9 +143,17 @@ def interrupt_once(name: str, delay_s: float, *, timeout_s: float = 10.0, env: "
         try:
             output, _ = proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
-            _kill_group(pgid)
-            output, _ = proc.communicate()
-            return Outcome(name, delay_s, "hang", None, timeout_s, output)
+            # a second SIGINT: the handlers of gait_sim_node.spin treat it as "exit now" (130) if
+            # they saw the first one; a clean 0 means the first never reached them
+            os.killpg(pgid, signal.SIGINT)
+            try:
+                output, _ = proc.communicate(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                _kill_group(pgid)
+                output, _ = proc.communicate()
+                return Outcome(name, delay_s, "hang", None, timeout_s, output)
+            kind = "lost_before_main" if proc.returncode == 0 and "Traceback" not in output else "hang"
+            return Outcome(name, delay_s, kind, proc.returncode, timeout_s, output)
         exit_s = time.monotonic() - t0
         # ros2 run has exited: every process of its group must be gone too (a short grace
         # for a child that is finishing its exit right now)

@@ -6,12 +6,14 @@ random delay in each of ``RUNS`` equal slices of that range, so every phase of s
 (interpreter, imports, ``rclpy.init``, node construction, executors, spinning) is hit. Every
 run must exit within ``TIMEOUT_S`` with exit code 0, no traceback, and no process left behind.
 
-One case is tolerated (and reported as a warning): a KeyboardInterrupt from Python's default
-handler while the console script is still importing the executable's module, before its
-``main()`` exists (``before_main``; the node modules take 0.2-1.6 s to import: MuJoCo, SciPy).
-No ``main()`` can catch that; the entry points must name a light module that installs the
-handlers first (``gait_sim_node.spin.launch``). The ``launch`` test below checks that path
-strictly, with its delays inside the import window.
+One case is tolerated (and reported as a warning): Ctrl-C while the console script is still
+importing the executable's module, before its ``main()`` exists (the node modules take 0.2-1.6 s
+to import: MuJoCo, SciPy). Python's default handler raises KeyboardInterrupt there: a traceback
+(``before_main``), or, rarely, swallowed inside a C extension's import so that the signal is
+lost and a second one is needed (``lost_before_main``, see benchmarks/stress_sigint.py). No
+``main()`` can help; the entry points must name a light module that installs the handlers first
+(``gait_sim_node.spin.launch``). The ``launch`` test below checks that path strictly, with its
+delays inside the import window.
 
 ``benchmarks/stress_sigint.py`` runs the same check 50 times per executable; this is its
 affordable share of the suite (about 3 min on 2 cores). DDS stays on this machine: the
@@ -72,14 +74,14 @@ def test_ctrl_c_at_random_moments_of_start_up_exits_cleanly(name):
     bad, early = [], []
     for delay in _delays(name):
         out = STRESS.interrupt_once(name, delay, timeout_s=TIMEOUT_S, env=_env())
-        if out.kind == "before_main":
-            early.append(f"{delay:.2f} s")
+        if out.kind in ("before_main", "lost_before_main"):
+            early.append(f"{delay:.2f} s ({out.kind})")
         elif out.kind != "clean":
             bad.append(_describe(out))
     assert not bad, f"{len(bad)} of {RUNS} start-ups did not end cleanly:\n\n" + "\n\n".join(bad)
     if early:
         warnings.warn(f"{name}: Ctrl-C at {', '.join(early)} came while the console script was still "
-                      "importing the module, before main(): KeyboardInterrupt traceback (see the module doc)")
+                      "importing the module, before main() installed the handlers (see the module doc)")
 
 
 @pytest.mark.parametrize("name", list(STRESS.EXECUTABLES))

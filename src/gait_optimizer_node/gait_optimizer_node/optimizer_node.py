@@ -291,7 +291,6 @@ def main(args=None) -> int:
     """``ros2 run gait_optimizer_node optimizer [--ros-args -p sim_namespaces:=[...] ...]``: the
     /optimize_gait server and its run recorder until Ctrl-C / SIGTERM (exit 0; an open recording
     is closed first); bad parameters: one line, exit 2 (gait_sim_node.spin)."""
-    from gait_optimizer_node.graph import GraphExecutors
     from gait_sim_node.spin import node_parser, run_main
     prog = "ros2 run gait_optimizer_node optimizer"
 
@@ -299,7 +298,11 @@ def main(args=None) -> int:
         node = OptimizerNode()        # with a RunRecorder of its own
         return [node.recorder, node]
 
-    return run_main(prog, make_nodes, args, runner=GraphExecutors, parser=node_parser(
+    def runner(nodes):                # imported once run_main has installed the signal handlers
+        from gait_optimizer_node.graph import GraphExecutors
+        return GraphExecutors(nodes)
+
+    return run_main(prog, make_nodes, args, runner=runner, parser=node_parser(
         prog, "The /optimize_gait action server (one goal at a time), recording every goal to a bag."))
 
 
