@@ -45,6 +45,10 @@ from gait_optimizer_node.references import HUMAN_TOPIC, ROBOT_TOPIC, ReferenceSt
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: Seconds a finished goal's handle (its request and result, the optimised gait) stays in the
+#: server. rclpy's default, 900 s, kept every goal of the last 15 minutes in memory
+#: (benchmarks/soak.py); clients ask for the result when the goal is accepted, so they lose nothing.
+RESULT_TIMEOUT_S = 60
 
 
 class Cancelled(Exception):
@@ -102,7 +106,7 @@ class OptimizerNode(Node):
         self._server = ActionServer(
             self, OptimizeGait, "/optimize_gait", execute_callback=self._execute,
             goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
-            callback_group=MutuallyExclusiveCallbackGroup())
+            callback_group=MutuallyExclusiveCallbackGroup(), result_timeout=RESULT_TIMEOUT_S)
         self.get_logger().info(f"optimize_gait ready; sim workers: {[ns or '/' for ns in self._namespaces]}; "
                                f"bags in {self._bag_dir}")
 
