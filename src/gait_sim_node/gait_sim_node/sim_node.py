@@ -387,6 +387,12 @@ class _StreamPublisher:
                 time.sleep(ahead)
 
 
+#: Seconds a finished ExecuteGait goal (request with its ~0.5 MiB candidate gait, and result) stays
+#: in the action server. rclpy's default is 900 s: the soak grew RSS by 112 % over 1,000
+#: evaluations with it. The optimizer asks for the result as soon as a goal is accepted.
+RESULT_TIMEOUT_S = 30
+
+
 class SimNode(Node):
     """The ``gait_sim`` node: a HOAP-2 MuJoCo worker serving ``execute_gait`` (see module doc).
 
@@ -440,7 +446,7 @@ class SimNode(Node):
         self._action = ActionServer(
             self, ExecuteGait, "execute_gait", execute_callback=self._execute,
             goal_callback=self._on_goal, cancel_callback=lambda _req: CancelResponse.ACCEPT,
-            callback_group=ReentrantCallbackGroup())
+            callback_group=ReentrantCallbackGroup(), result_timeout=RESULT_TIMEOUT_S)
         g = self.initial_gait
         self.get_logger().info(
             f"ready: {self.resolve_topic_name('execute_gait')} | initial gait {p('initial_gait')!r}: "
