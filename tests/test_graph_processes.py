@@ -1,4 +1,4 @@
-"""`ros2 run gait_optimizer_node graph` in its default layout: a process per node (issue 9).
+"""`ros2 run gait_optimizer_node graph --processes`: a process per node (issue 9).
 
 The launcher is started with ``ros2 run`` (as a shell does, leader of a process group of its
 own) in the test session's ROS domain (conftest.py). One small OptimizeGait goal through it must
@@ -74,7 +74,7 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(ros_context,
     from gait_optimizer_node.recording import summarize
 
     log = open(tmp_path / "graph.log", "w+")
-    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--workers", "2", "--seed", "3",
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "2", "--seed", "3",
                              "--bag-dir", str(tmp_path / "bags"), "--bag-format", "sqlite3"],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     node = rclpy.create_node("graph_processes_test", context=ros_context)
@@ -144,7 +144,7 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(ros_context,
 @pytest.mark.slow
 @pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
 def test_the_graph_stops_when_the_optimizer_dies(tmp_path):
-    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--workers", "1",
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "1",
                              "--bag-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
     try:
@@ -183,7 +183,7 @@ def test_both_layouts_use_one_table(tmp_path):
     assert optimizer_argv.index("x:=1") < optimizer_argv.index('bag_format:="sqlite3"')
     assert yaml_value("1") == '"1"' and yaml_value(1.0) == "1.0" and yaml_value(3) == "3"
     assert yaml_value([""]) == '[""]' and yaml_value(float("inf")) == ".inf"
-    assert build_parser().parse_args([]).single_process is False
+    assert build_parser().parse_args(["--processes"]).single_process is False
     assert build_parser().parse_args(["--single-process"]).single_process is True
 
 

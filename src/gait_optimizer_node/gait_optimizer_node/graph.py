@@ -1,4 +1,4 @@
-"""``ros2 run gait_optimizer_node graph``: the whole node graph, a process per node by default.
+"""``ros2 run gait_optimizer_node graph``: the whole node graph, in one process or a process per node.
 
 Starts ``--workers`` gait_sim_node workers (namespace ``/`` for one worker, ``/sim0``,
 ``/sim1``, ... for a pool), the mocap preprocessor (the built-in normative human reference,
@@ -8,7 +8,7 @@ optimisation in progress is closed and its bag finalised).
 
 Two layouts, one table of nodes and parameters (:func:`node_specs`), so they cannot drift:
 
-- ``--processes`` (the default): each node in a process of its own, the node's own executable
+- ``--processes``: each node in a process of its own, the node's own executable
   (``sim``, ``preprocessor``, ``monitor``, ``optimizer``; the run recorder lives in the
   optimizer's process), the way ``launch/graph.launch.py`` starts them on a full ROS 2 install.
   The launcher supervises them (:func:`run_processes`): a child that dies is logged with its exit
@@ -18,8 +18,11 @@ Two layouts, one table of nodes and parameters (:func:`node_specs`), so they can
   stop. Each child is the leader of a process group of its own, so a terminal's Ctrl-C reaches
   the launcher only and each node gets exactly one SIGINT; a child gets SIGTERM should the
   launcher itself be killed (``PR_SET_PDEATHSIG``).
-- ``--single-process``: every node in this process, an executor per node in its own thread
-  (:class:`GraphExecutors`); what the integration tests use (:func:`make_nodes`).
+- ``--single-process`` (the default for now): every node in this process, an executor per node
+  in its own thread (:class:`GraphExecutors`); what the integration tests use (:func:`make_nodes`).
+  ``benchmarks/bench_graph.py`` measured the process layout 10-30 % slower than one process on
+  this 2-core machine while other jobs kept both cores busy (2026-12-22); ``DEFAULT_SINGLE_PROCESS``
+  switches the default once the process layout measures at least as fast.
 """
 from __future__ import annotations
 
@@ -36,6 +39,8 @@ import time
 from gait_sim_node import spin
 
 PROG = "ros2 run gait_optimizer_node graph"
+#: The layout of ``graph`` without --processes / --single-process (see the module doc).
+DEFAULT_SINGLE_PROCESS = True
 
 
 def worker_namespaces(workers: int) -> list[str]:
@@ -64,10 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
                                         "per node (default) or all in one process.")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--processes", dest="single_process", action="store_false",
-                      help="each node in a process of its own, supervised by this launcher (default)")
+                      help="each node in a process of its own, supervised by this launcher"
+                           + ("" if DEFAULT_SINGLE_PROCESS else " (default)"))
     mode.add_argument("--single-process", dest="single_process", action="store_true",
-                      help="every node in this process, an executor per node (the integration tests' layout)")
-    p.set_defaults(single_process=False)
+                      help="every node in this process, an executor per node (the integration tests' layout)"
+                           + (" (default)" if DEFAULT_SINGLE_PROCESS else ""))
+    p.set_defaults(single_process=DEFAULT_SINGLE_PROCESS)
     p.add_argument("--workers", type=_workers, default=2, help="simulator workers evaluating candidates in parallel")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH / MVNX); default: the built-in normative human gait")
