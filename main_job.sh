@@ -10,8 +10,9 @@
 # (./setup.sh --if-needed: a fast no-op when nothing changed).
 # Usage: ./main_job.sh [--reference FILE.bvh ...] [--workers N] [--max-iterations N] [--seed S] [--method M]
 #                      [--candidates D] [--repetitions R] [--balance none|com] [--stabilizer none|ankle]
-#                      [--bag-format mcap|sqlite3]
-#        (default: the server's, com + ankle; --balance none --stabilizer none is the paper's method exactly)
+#                      [--confirmations K] [--bag-format mcap|sqlite3]
+#        (default: the server's, com + ankle + 1 confirmation;
+#         --balance none --stabilizer none --confirmations -1 is the paper's method exactly)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$ROOT"
@@ -19,7 +20,7 @@ cd "$ROOT"
 # ---- arguments: all checked before anything starts ----------------------------------------
 METHODS="single_component correlation hill_climbing policy_gradient cma_es"
 WORKERS=2; ITERATIONS=0; SEED=1; METHOD=hill_climbing; CANDIDATES=0; REPETITIONS=0; REFERENCE=()
-BALANCE=""; STABILIZER=""; BAG_FORMAT=mcap
+BALANCE=""; STABILIZER=""; CONFIRMATIONS=0; BAG_FORMAT=mcap
 die() { echo "main_job.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ "${2#--}" = "$2" ] || die "$1 needs a value"; }
 uint() { [[ "$2" =~ ^[0-9]+$ ]] || die "$1 must be a whole number >= 0, got '$2'"; }
@@ -27,7 +28,7 @@ oneof() { local opt="$1" val="$2"; shift 2; for c in "$@"; do [ "$val" = "$c" ] 
           die "$opt must be one of: $*; got '$val'"; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --workers|--max-iterations|--seed|--method|--candidates|--repetitions|--balance|--stabilizer|--bag-format)
+    --workers|--max-iterations|--seed|--method|--candidates|--repetitions|--balance|--stabilizer|--confirmations|--bag-format)
       value "$@" ;;&
     --workers) uint "$1" "$2"; [ "$2" -ge 1 ] || die "--workers must be >= 1, got $2"; WORKERS="$2"; shift 2 ;;
     --max-iterations) uint "$1" "$2"; ITERATIONS="$2"; shift 2 ;;
@@ -37,6 +38,8 @@ while [ $# -gt 0 ]; do
     --repetitions) uint "$1" "$2"; REPETITIONS="$2"; shift 2 ;;
     --balance) oneof "$1" "$2" none com; BALANCE="$2"; shift 2 ;;
     --stabilizer) oneof "$1" "$2" none ankle; STABILIZER="$2"; shift 2 ;;
+    --confirmations) [[ "$2" =~ ^(-1|[0-9]+)$ ]] || die "--confirmations must be -1 or a whole number >= 0, got '$2'"
+                     CONFIRMATIONS="$2"; shift 2 ;;
     --bag-format) oneof "$1" "$2" mcap sqlite3; BAG_FORMAT="$2"; shift 2 ;;
     --reference) shift; while [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; do REFERENCE+=("$1"); shift; done
                  [ ${#REFERENCE[@]} -gt 0 ] || die "--reference needs at least one file" ;;
@@ -95,7 +98,7 @@ set +e
 bash -c 'echo $$ > "$1"; shift; exec "$@"' client "$CLIENT_PIDFILE" \
   ros2 run gait_optimizer_node optimize --method "$METHOD" --max-iterations "$ITERATIONS" --seed "$SEED" \
   --candidates "$CANDIDATES" --repetitions "$REPETITIONS" --run-name "$RUN" --server-timeout 120 \
-  --balance "$BALANCE" --stabilizer "$STABILIZER"
+  --balance "$BALANCE" --stabilizer "$STABILIZER" --confirmations "$CONFIRMATIONS"
 RC=$?
 set -e
 if ! kill -0 "$GRAPH_PID" 2>/dev/null; then

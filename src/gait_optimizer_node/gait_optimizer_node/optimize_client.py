@@ -8,7 +8,7 @@ best stable gait found so far.
 import argparse
 import sys
 
-METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient", "cma_es")
+from gait_optimizer_node.goals import DEFAULT_CONFIRMATIONS, METHODS  # plain Python: no rclpy before --help
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none = Eq. 3 as published, com = Eq. 3 + balance filter; default: the server's (com)")
     p.add_argument("--stabilizer", default="", choices=("", "none", "ankle"),
                    help="none = open-loop trials as in the paper, ankle = IMU ankle stabiliser; default: the server's (ankle)")
+    p.add_argument("--confirmations", type=int, default=0,
+                   help="further fresh-noise evaluations a stable candidate must pass before it is accepted; "
+                        f"0 = the server's default ({DEFAULT_CONFIRMATIONS}), -1 = none (the paper)")
     p.add_argument("--run-name", default="", help="bag folder name under bags/ (default: generated)")
     p.add_argument("--server-timeout", type=float, default=30.0, help="seconds to wait for /optimize_gait")
     return p

@@ -25,7 +25,8 @@ def run_client(args) -> int:
                              step_size=args.step_size, max_iterations=max(0, args.max_iterations),
                              seed=max(0, args.seed), repetitions=max(0, args.repetitions),
                              run_name=args.run_name, max_workers=max(0, args.workers),
-                             balance=args.balance, stabilizer=args.stabilizer)
+                             balance=args.balance, stabilizer=args.stabilizer,
+                             confirmations=args.confirmations)
     for name, value in (("--candidates", args.candidates), ("--max-iterations", args.max_iterations),
                         ("--seed", args.seed), ("--workers", args.workers), ("--repetitions", args.repetitions)):
         if value < 0:
