@@ -11,7 +11,11 @@ human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each:
 3. graph-1:    the whole graph in one process (sim worker, preprocessor, monitor, recorder,
                optimizer's evaluation path) with one sim worker, via the optimizer node's
                ``evaluate_gaits`` (ExecuteGait goals + /stability_verdict), recording on;
-4. graph-2:    the same with two sim workers evaluating candidates in parallel.
+4. graph-2:    the same with two sim workers evaluating candidates in parallel;
+5. process-graph-1 / -2: the graph's default layout, a process per node (``graph --processes``:
+               the same commands and parameters, ``graph.process_commands``) for the sim
+               workers, the preprocessor and the monitor; the optimizer and its recorder in this
+               process, driven through ``evaluate_gaits`` exactly as in 3. and 4.
 
 Printed: evaluations per second of each, and ratios in one run (graph / offline; 2 / 1 workers).
 """
@@ -35,11 +39,64 @@ def offline(problem, gait, alphas, repetitions, workers):
         return len(alphas) / (time.perf_counter() - t), out
 
 
+class _Handle:  # the evaluation path only polls for cancellation
+    is_cancel_requested = False
+
+
+def _evaluate(optimizer, alphas, repetitions, workers):
+    """Warm up every worker, then time ``evaluate_gaits`` over ``alphas``: (evaluations/s, stable flags)."""
+    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
+    problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
+    gaits = [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(a)) for a in alphas]
+    optimizer._start_recording(f"bench_{workers}")
+    warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
+                                    list(range(workers)), _Handle())
+    assert len(warm) == workers
+    t = time.perf_counter()
+    out = optimizer.evaluate_gaits(gaits, [f"e{k}" for k in range(len(gaits))], repetitions,
+                                   [1000 + k for k in range(len(gaits))], _Handle())
+    rate = len(gaits) / (time.perf_counter() - t)
+    return rate, [e.stable for e in out]
+
+
+def through_processes(alphas, repetitions, workers, rates=()):
+    """The process-per-node layout: sim workers, preprocessor and monitor as the launcher starts
+    them (``graph.process_commands``, supervised children), optimizer + recorder here."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from gait_optimizer_node import graph
+    from gait_optimizer_node.optimizer_node import OptimizerNode
+    from gait_optimizer_node.recorder_node import RunRecorder
+
+    bag_dir = tempfile.mkdtemp(prefix="bench_graph_proc_")
+    args = graph.build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir, *rates])
+    specs = {s.name: s for s in graph.node_specs(args)}
+    setup = graph._child_setup(os.getpid())
+    children = [graph.Child(spec, argv, setup) for spec, argv in graph.process_commands(args)
+                if spec.name != graph.ESSENTIAL]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    runner = None
+    try:
+        def overrides(name):
+            return [Parameter(k, value=v) for k, v in specs[name].params.items()]
+        recorder = RunRecorder(context=ctx, parameter_overrides=overrides("run_recorder"))
+        optimizer = OptimizerNode(recorder=recorder, context=ctx, parameter_overrides=overrides(graph.ESSENTIAL))
+        runner = graph.GraphExecutors([recorder, optimizer]).start()
+        return _evaluate(optimizer, alphas, repetitions, workers)
+    finally:
+        if runner is not None:
+            runner.shutdown()
+        rclpy.try_shutdown(context=ctx)
+        graph.stop_children(children)
+
+
 def through_graph(alphas, repetitions, workers, rates=()):
     import rclpy
     from rclpy.context import Context
 
-    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     from gait_optimizer_node.graph import GraphExecutors, build_parser, make_nodes
 
     ctx = Context()
@@ -50,21 +107,8 @@ def through_graph(alphas, repetitions, workers, rates=()):
     optimizer = nodes[-1]
     runner = GraphExecutors(nodes).start()
 
-    class _Handle:  # the evaluation path only polls for cancellation
-        is_cancel_requested = False
-
     try:
-        problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
-        gaits = [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(a)) for a in alphas]
-        optimizer._start_recording(f"bench_{workers}")
-        warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
-                                        list(range(workers)), _Handle())
-        assert len(warm) == workers
-        t = time.perf_counter()
-        out = optimizer.evaluate_gaits(gaits, [f"e{k}" for k in range(len(gaits))], repetitions,
-                                       [1000 + k for k in range(len(gaits))], _Handle())
-        rate = len(gaits) / (time.perf_counter() - t)
-        return rate, [e.stable for e in out]
+        return _evaluate(optimizer, alphas, repetitions, workers)
     finally:
         runner.shutdown()
         rclpy.try_shutdown(context=ctx)
@@ -78,6 +122,7 @@ def main() -> None:
                    help="graph's --publish-rate (Hz sim time; 0 = no streams); default the graph's (25)")
     p.add_argument("--joint-states-rate", type=float, default=None,
                    help="graph's --joint-states-rate (Hz; 0 = --publish-rate); default the graph's (25)")
+    p.add_argument("--no-processes", action="store_true", help="skip the process-per-node variants")
     args = p.parse_args()
     rates_args = []
     if args.publish_rate is not None:
@@ -93,6 +138,9 @@ def main() -> None:
     rates["offline-2"], _ = offline(problem, gait, alphas, args.repetitions, 2)
     rates["graph-1"], s_g1 = through_graph(alphas, args.repetitions, 1, rates_args)
     rates["graph-2"], s_g2 = through_graph(alphas, args.repetitions, 2, rates_args)
+    if not args.no_processes:
+        rates["process-graph-1"], s_p1 = through_processes(alphas, args.repetitions, 1, rates_args)
+        rates["process-graph-2"], s_p2 = through_processes(alphas, args.repetitions, 2, rates_args)
     print(f"\n{args.evaluations} candidates x {args.repetitions} runs each, graph streams "
           f"{' '.join(rates_args) or 'at the graph defaults'} "
           f"(stable offline: {sum(s_off)}, graph-1: {sum(s_g1)}, graph-2: {sum(s_g2)})")
@@ -101,6 +149,13 @@ def main() -> None:
     print(f"  ratios: graph-1 / offline-1 = {rates['graph-1'] / rates['offline-1']:.3f}, "
           f"offline-2 / offline-1 = {rates['offline-2'] / rates['offline-1']:.2f}, "
           f"graph-2 / graph-1 = {rates['graph-2'] / rates['graph-1']:.2f}")
+    if "process-graph-1" in rates:
+        p1, p2 = rates["process-graph-1"], rates["process-graph-2"]
+        print(f"  process-graph-1 / offline-1 = {p1 / rates['offline-1']:.3f}, "
+              f"process-graph-2 / process-graph-1 = {p2 / p1:.2f}, "
+              f"process-graph-2 / graph-2 = {p2 / rates['graph-2']:.2f}; one evaluation "
+              f"({args.repetitions} runs) through the process graph: {1 / p1:.2f} s wall "
+              f"(stable: process-graph-1: {sum(s_p1)}, process-graph-2: {sum(s_p2)})")
 
 
 if __name__ == "__main__":

@@ -21,8 +21,12 @@ Two layouts, one table of nodes and parameters (:func:`node_specs`), so they can
 - ``--single-process`` (the default for now): every node in this process, an executor per node
   in its own thread (:class:`GraphExecutors`); what the integration tests use (:func:`make_nodes`).
   ``benchmarks/bench_graph.py`` measured the process layout 10-30 % slower than one process on
-  this 2-core machine while other jobs kept both cores busy (2026-12-22); ``DEFAULT_SINGLE_PROCESS``
-  switches the default once the process layout measures at least as fast.
+  this 2-core machine while other jobs kept both cores busy (2026-12-22, 6 candidates x 5 runs,
+  four alternating rounds: 0.83-0.91 x with the default 25 Hz streams). Without the per-sample
+  streams (``--publish-rate 0 --joint-states-rate 0``) it was as fast (1.08 x with one worker,
+  0.99 x with two): the cost is carrying /joint_states and /foot_pressure between processes to
+  the recorder. ``DEFAULT_SINGLE_PROCESS`` switches the default once the process layout
+  measures at least as fast.
 """
 from __future__ import annotations
 
