@@ -61,8 +61,7 @@ mkdir -p "$ROOT/bags"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 100 + $$ % 100 ))}"   # a domain of our own
 GRAPH_ARGS=(--workers "$WORKERS" --seed "$SEED")
 [ ${#REFERENCE[@]} -gt 0 ] && GRAPH_ARGS+=(--reference "${REFERENCE[@]}")
-# the recorder's bag_format parameter (only the recorder declares it)
-GRAPH_ARGS+=(--ros-args -p "bag_format:=$BAG_FORMAT")
+GRAPH_ARGS+=(--bag-format "$BAG_FORMAT")
 echo "[main_job] starting the graph (${WORKERS} sim workers, ${BAG_FORMAT} bags), log: $LOG"
 ros2 run gait_optimizer_node graph "${GRAPH_ARGS[@]}" >"$LOG" 2>&1 &
 GRAPH_PID=$!
