@@ -29,6 +29,16 @@ def project_root() -> pathlib.Path:
 
 
 @pytest.fixture
+def own_domain(monkeypatch) -> int:
+    """A ROS domain for one test alone (102-201, never a session's 1-101), for tests whose
+    subprocesses must not meet any node another test of this session left discoverable.
+    Request it before ``ros_context`` so that the context joins it too."""
+    domain = 102 + (os.getpid() + int(os.environ["ROS_DOMAIN_ID"])) % 100
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    return domain
+
+
+@pytest.fixture
 def ros_context():
     """An rclpy context of its own for one test, shut down afterwards."""
     import rclpy

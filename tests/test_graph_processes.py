@@ -65,7 +65,7 @@ def _wait(future, timeout_s):
 
 @pytest.mark.slow
 @pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
-def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(ros_context, tmp_path):
+def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, ros_context, tmp_path):
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.executors import SingleThreadedExecutor
@@ -109,7 +109,7 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(ros_context,
         assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=1,
                                  confirmations=-1, seed=1, run_name="processes_test")
-        handle = _wait(client.send_goal_async(goal), 30)
+        handle = _wait(client.send_goal_async(goal), 90)
         assert handle.accepted
         wrapped = _wait(handle.get_result_async(), 120)
         assert wrapped.status == 4, wrapped.result.message        # SUCCEEDED

@@ -97,8 +97,8 @@ def test_node_executables_have_help(package, exe):
 
 
 @pytest.mark.parametrize("sig, code, word", [("SIGTERM", 143, "terminated"), ("SIGINT", 130, "interrupted")])
-def test_signal_to_a_waiting_optimize_client_exits_in_one_line(sig, code, word):
-    # no server in this ROS domain: the client waits for /optimize_gait until the signal
+def test_signal_to_a_waiting_optimize_client_exits_in_one_line(own_domain, sig, code, word):
+    # no server in a domain of this test's own: the client waits for /optimize_gait until the signal
     import signal as _signal
     import time as _time
     proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "optimize", "--server-timeout", "60"],
