@@ -157,8 +157,9 @@ def node_specs(args) -> list:
 BLOCKING_NODE_NAMES = ("gait_sim", "gait_optimizer")
 
 
-class GraphExecutors:
-    """Spin each node of the graph with an executor of its own, each in its own thread.
+class GraphExecutors(spin.NodeThreads):
+    """Spin each node of the graph with an executor of its own, each in its own thread
+    (``gait_sim_node.spin.NodeThreads``), and close an open recording before the executors stop.
 
     Why not one executor for all: rclpy's MultiThreadedExecutor costs about 1-2 ms of GIL time
     per callback with many entities (the recorder drains /foot_pressure and /joint_states from a
@@ -168,52 +169,15 @@ class GraphExecutors:
     three threads.
     """
 
-    def __init__(self, nodes, context=None):
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
-        self.nodes = list(nodes)
-        self.executors = []
-        for node in self.nodes:
-            if node.get_name() in BLOCKING_NODE_NAMES:
-                ex = MultiThreadedExecutor(num_threads=3, context=context or node.context)
-            else:
-                ex = SingleThreadedExecutor(context=context or node.context)
-            ex.add_node(node)
-            self.executors.append(ex)
-        self.threads = []
-        self.errors = []
-
-    def _spin(self, executor):
-        try:
-            executor.spin()
-        except Exception as exc:  # ExternalShutdownException at shutdown, or a node's bug
-            from rclpy.executors import ExternalShutdownException
-            if not isinstance(exc, ExternalShutdownException):
-                self.errors.append(exc)
-                import traceback
-                traceback.print_exc()
-
-    def start(self) -> "GraphExecutors":
-        import threading
-        for node, ex in zip(self.nodes, self.executors):
-            t = threading.Thread(target=self._spin, args=(ex,), name=f"spin:{node.get_name()}", daemon=True)
-            t.start()
-            self.threads.append(t)
-        return self
-
-    def alive(self) -> bool:
-        return all(t.is_alive() for t in self.threads)
+    def __init__(self, nodes):
+        super().__init__(nodes, num_threads={name: 3 for name in BLOCKING_NODE_NAMES})
 
     def shutdown(self, timeout_s: float = 5.0) -> None:
         for node in self.nodes:
             stop = getattr(node, "stop", None) if node.get_name() == "run_recorder" else None
             if stop is not None:
                 stop()
-        for ex in self.executors:
-            ex.shutdown(timeout_sec=timeout_s)
-        for t in self.threads:
-            t.join(timeout=timeout_s)
-        for node in self.nodes:
-            node.destroy_node()
+        super().shutdown(timeout_s)
 
 
 def init_ros(args=None) -> None:
