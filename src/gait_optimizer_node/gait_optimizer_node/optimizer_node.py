@@ -8,6 +8,22 @@ the candidate gait (Eq. 3) goes to an ``<ns>/execute_gait`` server, the verdict 
 candidates run in parallel, one per sim worker. Feedback every iteration; a cancel returns
 the best stable gait so far. Every goal is recorded to ``<bag_dir>/<run-name>/``.
 
+The pool (:mod:`gait_optimizer_node.worker_pool`): the workers are discovered at run time, in
+any namespace matching ``sim_namespaces`` (default ``["*"]``: every ``execute_gait`` server of
+the ROS domain, also on other hosts and also those started after the optimizer), and a trial
+whose worker dies or stops answering is re-dispatched to another worker; the result message and
+the run's ``summary.txt`` list each re-dispatch, and the bag keeps every verdict.
+
+Parameters: ``sim_namespaces`` (string[], ``["*"]``: namespaces or fnmatch patterns, ``""`` =
+root; an empty list = ``["*"]``), ``bag_dir``, ``verdict_timeout_s`` (60: wall s to wait for a
+trial's verdict after its result), ``worker_timeout_s`` (0 = auto: 4 x the slowest run seen,
+at least 10 s; wall s without a sign of life from a worker before its trial is re-dispatched),
+``worker_wait_s`` (30: wall s a goal waits for a usable worker).
+
+Stopping: Ctrl-C (the context ends) or ``destroy_node`` stops an optimisation in progress at
+once (:meth:`OptimizerNode.stopping`): the waits in ``wait_references`` / ``evaluate_gaits``
+see it, running trials are cancelled and the goal is aborted with the best gait so far.
+
 References: every /robot_gait and /human_reference message is checked when it arrives
 (:mod:`gait_optimizer_node.references`: NaN / inf, empty, walking joints missing, duplicated or
 unknown, points of the wrong length, times not increasing, human and robot not lining up). The
@@ -27,20 +43,24 @@ import pathlib
 import threading
 import time
 
-from action_msgs.msg import GoalStatus
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
 from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
+from gait_optimizer_node import worker_pool
+from gait_optimizer_node.executors import GraphExecutors
 from gait_optimizer_node.goals import GoalError, resolve_goal
 from gait_optimizer_node.optimizers import OptimizationCancelled
 from gait_optimizer_node.problem import Evaluation
+from gait_optimizer_node.recorder_node import RunRecorder
 from gait_optimizer_node.references import HUMAN_TOPIC, ROBOT_TOPIC, ReferenceState
+from gait_optimizer_node.run import OptimizationRun, end_goal
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -49,10 +69,6 @@ VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, his
 #: server. rclpy's default, 900 s, kept every goal of the last 15 minutes in memory
 #: (benchmarks/soak.py); clients ask for the result when the goal is accepted, so they lose nothing.
 RESULT_TIMEOUT_S = 60
-
-
-class Cancelled(Exception):
-    """The goal was cancelled while candidates were being evaluated."""
 
 
 def default_bag_dir() -> pathlib.Path:
@@ -64,35 +80,46 @@ class OptimizerNode(Node):
     def __init__(self, recorder=None, **kwargs):
         """``recorder``: the graph's RunRecorder node; None = make one (spun by ``main``)."""
         super().__init__("gait_optimizer", **kwargs)
-        self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
-            description="namespaces of the gait_sim_node workers ('' = root); one execute_gait server each"))
+        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description="sim workers to use: namespaces ('' = root, '/sim0') or fnmatch patterns ('*', '/sim*') "
+                        "of execute_gait servers, discovered at run time; empty = ['*'] (every namespace)"))
         self.declare_parameter("bag_dir", "", ParameterDescriptor(
             description="where runs are recorded (default: $GAIT_PROJECT_ROOT/bags or ./bags)"))
         self.declare_parameter("verdict_timeout_s", 60.0, ParameterDescriptor(
             description="wall seconds to wait for a trial's /stability_verdict after its ExecuteGait result"))
-        namespaces = list(self.get_parameter("sim_namespaces").value) or [""]
-        self._namespaces = [ns.rstrip("/") for ns in namespaces]
-        if len(set(self._namespaces)) != len(self._namespaces):
-            raise ValueError(f"sim_namespaces has duplicates: {namespaces}")
+        self.declare_parameter("worker_timeout_s", 0.0, ParameterDescriptor(
+            description="wall seconds without a sign of life (goal response, run feedback, result) from a worker "
+                        "before its trial is re-dispatched; 0 = 4 x the slowest run seen (>= 10 s; 60 s before any run)"))
+        self.declare_parameter("worker_wait_s", 30.0, ParameterDescriptor(
+            description="wall seconds a goal waits for a usable sim worker (and, at its start, for every listed one)"))
+        self._patterns = worker_pool.parse_namespaces(self.get_parameter("sim_namespaces").value)
         bag_dir = self.get_parameter("bag_dir").value
         self._bag_dir = pathlib.Path(bag_dir) if bag_dir else default_bag_dir()
         self._verdict_timeout_s = float(self.get_parameter("verdict_timeout_s").value)
         if self._verdict_timeout_s <= 0:
             raise ValueError("verdict_timeout_s must be > 0")
+        self._worker_timeout_s = float(self.get_parameter("worker_timeout_s").value)
+        self._worker_wait_s = float(self.get_parameter("worker_wait_s").value)
+        if self._worker_timeout_s < 0 or self._worker_wait_s <= 0:
+            raise ValueError("worker_timeout_s must be >= 0 and worker_wait_s > 0")
 
         self._cb = ReentrantCallbackGroup()
         self._lock = threading.Lock()
+        self._stop = threading.Event()
         self._references = ReferenceState()
         self._verdicts: dict[str, StabilityVerdict] = {}
         self._expected_trials: set[str] = set()   # trial ids evaluate_gaits is waiting for
         self._busy = False
         if recorder is None:
-            from rclpy.parameter import Parameter
-
-            from gait_optimizer_node.recorder_node import RunRecorder
+            # records the listed namespaces' topics (the recorder takes no patterns; verdicts and
+            # progress, which are global, are recorded whatever the workers)
             recorder = RunRecorder(context=self.context, parameter_overrides=[
-                Parameter("sim_namespaces", value=self._namespaces or [""])])
+                Parameter("sim_namespaces", value=worker_pool.explicit(self._patterns) or [""])])
         self.recorder = recorder
+        self.pool = worker_pool.WorkerPool(
+            self, self._patterns, callback_group=self._cb,
+            ignore_subscribers=[(recorder.get_name(), recorder.get_namespace())])
 
         self.create_subscription(JointTrajectory, "/robot_gait", self._on_robot_gait, LATCHED_QOS,
                                  callback_group=self._cb)
@@ -101,14 +128,26 @@ class OptimizerNode(Node):
         self.create_subscription(StabilityVerdict, "/stability_verdict", self._on_verdict, VERDICT_QOS,
                                  callback_group=self._cb)
         self._progress_pub = self.create_publisher(OptimizationProgress, "/optimization_progress", VERDICT_QOS)
-        self._workers = [ActionClient(self, ExecuteGait, f"{ns}/execute_gait", callback_group=self._cb)
-                         for ns in self._namespaces]
         self._server = ActionServer(
             self, OptimizeGait, "/optimize_gait", execute_callback=self._execute,
             goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
             callback_group=MutuallyExclusiveCallbackGroup(), result_timeout=RESULT_TIMEOUT_S)
-        self.get_logger().info(f"optimize_gait ready; sim workers: {[ns or '/' for ns in self._namespaces]}; "
+        self.get_logger().info(f"optimize_gait ready; sim workers: namespaces matching "
+                               f"{[worker_pool.label(p) for p in self._patterns]} (discovered at run time); "
                                f"bags in {self._bag_dir}")
+
+    # ---- stopping -----------------------------------------------------------------------
+    def stopping(self) -> bool:
+        """True once the node is being destroyed or its context has ended (Ctrl-C)."""
+        return self._stop.is_set() or not self.context.ok()
+
+    def should_stop(self, goal_handle) -> bool:
+        """The goal was cancelled or the node is stopping: every wait of a goal polls this."""
+        return self.stopping() or goal_handle.is_cancel_requested
+
+    def destroy_node(self):
+        self._stop.set()
+        return super().destroy_node()
 
     # ---- topics -------------------------------------------------------------------------
     def _on_robot_gait(self, msg):
@@ -159,7 +198,8 @@ class OptimizerNode(Node):
     def wait_references(self, goal_handle, timeout_s: float = 60.0):
         """(/robot_gait, /human_reference) once both are in, checked and lining up
         (``references.ReferenceState``). RuntimeError with the reason at once when the latest
-        message of a topic was refused, or when no usable pair arrives within ``timeout_s``."""
+        message of a topic was refused, or when no usable pair arrives within ``timeout_s``;
+        OptimizationCancelled when the goal is cancelled or the node stops meanwhile."""
         deadline = time.monotonic() + timeout_s
         reason, absent = None, []
         while time.monotonic() < deadline:
@@ -171,30 +211,26 @@ class OptimizerNode(Node):
                 return pair
             if refused is not None:
                 raise RuntimeError(f"the references cannot be used: {refused}")
-            if goal_handle.is_cancel_requested:
-                raise Cancelled()
+            if self.should_stop(goal_handle):
+                raise OptimizationCancelled()
             time.sleep(0.05)
         raise RuntimeError(f"no usable /robot_gait and /human_reference within {timeout_s:.0f} s "
                            f"({reason or 'missing: ' + ', '.join(absent)}; are gait_sim_node and "
                            "mocap_preprocessor_node running?)")
 
     def _execute(self, goal_handle):
-        from gait_optimizer_node.run import OptimizationRun
         try:
-            run = OptimizationRun(self, goal_handle)
-            return run.execute()
-        except (Cancelled, OptimizationCancelled):
-            # cancelled outside the optimiser's loop (waiting for the references, the initial gait's
-            # evaluation, the final verification): no result gait to return
+            return OptimizationRun(self, goal_handle).execute()
+        except OptimizationCancelled:
+            # cancelled or stopped outside the optimiser's loop (waiting for the references or the
+            # workers, the initial gait's evaluation, the final verification): no result gait
             self.get_logger().info("optimisation cancelled before it had a result")
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-            else:
-                goal_handle.abort()
-            return OptimizeGait.Result(message="cancelled before the optimisation had a result")
+            end_goal(goal_handle, canceled=True)
+            return OptimizeGait.Result(message="cancelled before the optimisation had a result"
+                                       + ("" if goal_handle.is_cancel_requested else " (the node is stopping)"))
         except Exception as exc:  # the server stays up; the client gets the reason
             self.get_logger().error(f"optimisation failed: {exc}")
-            goal_handle.abort()
+            end_goal(goal_handle, canceled=False)
             return OptimizeGait.Result(message=f"failed: {exc}")
         finally:
             self._stop_recording()
@@ -212,74 +248,70 @@ class OptimizerNode(Node):
         self.recorder.stop()
 
     # ---- candidate evaluation on the worker pool ------------------------------------------
+    def wait_for_workers(self, goal_handle) -> int:
+        """Usable workers once one is (and every listed namespace is, or ``worker_wait_s`` has
+        passed); RuntimeError when none is usable within ``worker_wait_s``."""
+        count = self.pool.wait(lambda: self.should_stop(goal_handle), self._worker_wait_s)
+        if count == 0:
+            raise RuntimeError(f"no usable ExecuteGait server within {self._worker_wait_s:.0f} s "
+                               f"(namespaces {[worker_pool.label(p) for p in self._patterns]}; seen: "
+                               f"{self.pool.describe()}; is gait_sim_node running, and a stability monitor?)")
+        return count
+
     def evaluate_gaits(self, gaits: list[JointTrajectory], trial_ids: list[str], repetitions: int,
                        seeds: list[int], goal_handle, max_workers: int = 0,
                        stabilizer: str = "none") -> list[Evaluation]:
-        """Run each gait on a free sim worker (in parallel), wait for its trial verdict."""
-        workers = self._workers[:max_workers] if max_workers > 0 else self._workers
-        for w in workers:
-            if not w.wait_for_server(timeout_sec=30.0):
-                raise RuntimeError(f"ExecuteGait server {w._action_name} not available")
-        ids = set(trial_ids)
-        with self._lock:                      # _on_verdict keeps verdicts of these trials only
-            self._expected_trials |= ids
+        """Run each gait on a free sim worker (in parallel), wait for its trial verdict. A trial
+        whose worker is lost runs again elsewhere under ``<trial id>-rN`` (``worker_pool``);
+        the Evaluation's ``trial_id`` is the id it was judged under. OptimizationCancelled when
+        the goal is cancelled or the node stops (running trials are cancelled)."""
+        def expect(trial_id):                      # _on_verdict keeps verdicts of these trials only
+            with self._lock:
+                self._expected_trials.add(trial_id)
+
+        def make(k):
+            def goal(trial_id):                    # called as the trial is sent (a new id on re-dispatch)
+                expect(trial_id)
+                return ExecuteGait.Goal(trial_id=trial_id, gait=gaits[k], repetitions=repetitions,
+                                        seed=int(seeds[k]) % 2**32, use_seed=True, stabilizer=stabilizer)
+            return goal
+        trials = [worker_pool.Trial(k, trial_ids[k], make(k)) for k in range(len(gaits))]
+        done: list = []                            # (trial, ExecuteGait.Result, monotonic time)
+        incidents = len(self.pool.incidents)
+        stop = lambda: self.should_stop(goal_handle)  # noqa: E731
         try:
-            pending = list(range(len(gaits)))
+            worker_pool.run_trials(
+                self.pool, trials, should_stop=stop,
+                on_result=lambda trial, res: done.append((trial, res, time.monotonic())),
+                max_workers=max_workers, stall_timeout_s=self._worker_timeout_s, wait_s=self._worker_wait_s)
             results: list[Evaluation | None] = [None] * len(gaits)
-            inflight: dict[int, dict] = {}  # worker index -> state
-            while pending or inflight:
-                if goal_handle.is_cancel_requested:
-                    for state in inflight.values():
-                        if state.get("handle") is not None:
-                            state["handle"].cancel_goal_async()
-                    raise Cancelled()
-                for wi, worker in enumerate(workers):
-                    if wi in inflight or not pending:
+            while any(r is None for r in results):
+                if stop():
+                    raise OptimizationCancelled()
+                for trial, res, t_result in done:
+                    if results[trial.index] is not None:
                         continue
-                    k = pending.pop(0)
-                    goal = ExecuteGait.Goal(trial_id=trial_ids[k], gait=gaits[k], repetitions=repetitions,
-                                            seed=int(seeds[k]) % 2**32, use_seed=True, stabilizer=stabilizer)
-                    inflight[wi] = {"k": k, "send": worker.send_goal_async(goal), "handle": None,
-                                    "result": None, "t_result": None}
-                for wi in list(inflight):
-                    state = inflight[wi]
-                    k = state["k"]
-                    if state["handle"] is None and state["send"].done():
-                        handle = state["send"].result()
-                        if not handle.accepted:
-                            raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} rejected trial {trial_ids[k]}")
-                        state["handle"] = handle
-                        state["result"] = handle.get_result_async()
-                    if state["result"] is not None and state["result"].done():
-                        wrapped = state["result"].result()
-                        res = wrapped.result
-                        if wrapped.status != GoalStatus.STATUS_SUCCEEDED:
-                            # A simulator failure is not a stability verdict: stop with its reason.
-                            raise RuntimeError(f"sim worker {self._namespaces[wi] or '/'} did not execute trial "
-                                               f"{trial_ids[k]} (status {wrapped.status}): {res.message}")
-                        if state["t_result"] is None:
-                            state["t_result"] = time.monotonic()
-                        with self._lock:
-                            verdict = self._verdicts.pop(trial_ids[k], None)
-                        timed_out = time.monotonic() - state["t_result"] > self._verdict_timeout_s
-                        if verdict is None and not timed_out:
-                            continue
-                        if verdict is None:
-                            self.get_logger().warning(f"no stability verdict for {trial_ids[k]}: counted unstable")
-                            stable, reason, min_reg = False, "no /stability_verdict received", float("nan")
-                        else:
-                            stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
-                        if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
-                            stable = False
-                        results[k] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
-                                                list(res.lateral_swing), list(res.forward_distance), trial_ids[k])
-                        del inflight[wi]
+                    with self._lock:
+                        verdict = self._verdicts.pop(trial.trial_id, None)
+                    if verdict is None and time.monotonic() - t_result <= self._verdict_timeout_s:
+                        continue
+                    if verdict is None:
+                        self.get_logger().warning(f"no stability verdict for {trial.trial_id}: counted unstable")
+                        stable, reason, min_reg = False, "no /stability_verdict received", float("nan")
+                    else:
+                        stable, reason, min_reg = verdict.stable, verdict.reason, verdict.min_regularity
+                    if res.falls > 0:  # the sim saw a fall: never stable, whatever the monitor heard
+                        stable = False
+                    results[trial.index] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
+                                                      list(res.lateral_swing), list(res.forward_distance),
+                                                      trial.trial_id)
                 time.sleep(0.002)
             return results
         finally:
+            ids = set(trial_ids) | {t.trial_id for t in trials} | {i.trial_id for i in self.pool.incidents[incidents:]}
             with self._lock:
                 self._expected_trials -= ids
-                for trial_id in ids:          # a verdict of a cancelled / failed trial
+                for trial_id in ids:          # a verdict of a cancelled / failed / lost trial
                     self._verdicts.pop(trial_id, None)
 
     def publish_progress(self, msg: OptimizationProgress):
@@ -288,7 +320,9 @@ class OptimizerNode(Node):
 
     @property
     def worker_count(self) -> int:
-        return len(self._workers)
+        """Workers usable now (discovered, judged by a monitor, not lost)."""
+        self.pool.refresh()
+        return len(self.pool.usable())
 
 
 def main(args=None) -> int:
@@ -302,11 +336,7 @@ def main(args=None) -> int:
         node = OptimizerNode()        # with a RunRecorder of its own
         return [node.recorder, node]
 
-    def runner(nodes):                # imported once run_main has installed the signal handlers
-        from gait_optimizer_node.graph import GraphExecutors
-        return GraphExecutors(nodes)
-
-    return run_main(prog, make_nodes, args, runner=runner, parser=node_parser(
+    return run_main(prog, make_nodes, args, runner=GraphExecutors, parser=node_parser(
         prog, "The /optimize_gait action server (one goal at a time), recording every goal to a bag."))
 
 

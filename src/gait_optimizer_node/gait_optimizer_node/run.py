@@ -1,4 +1,11 @@
-"""One OptimizeGait goal, executed by the optimizer node (see optimizer_node.py)."""
+"""One OptimizeGait goal, executed by the optimizer node (see optimizer_node.py).
+
+The node provides ``wait_references``, ``wait_for_workers``, ``evaluate_gaits`` (raising
+``optimizers.OptimizationCancelled`` when the goal is cancelled or the node stops: the one
+exception for that event), ``should_stop``, ``publish_progress``, ``worker_count``, ``pool``
+(``worker_pool.WorkerPool``: its incidents and per-worker trial counts go into the result
+message and ``summary.txt``) and the recording calls.
+"""
 from __future__ import annotations
 
 import datetime as _dt
@@ -10,7 +17,7 @@ from gait_interfaces.action import OptimizeGait
 from gait_interfaces.msg import OptimizationProgress
 from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
 from gait_optimizer_node.goals import resolve_goal
-from gait_optimizer_node.optimizers import OptimizationCancelled, make_optimizer
+from gait_optimizer_node.optimizers import make_optimizer
 from gait_optimizer_node.problem import Evaluation
 from gait_optimizer_node.verification import VERIFY_RUNS, verified_best
 
@@ -28,8 +35,16 @@ class OptimizationRun:
         self.history = []
         self.evaluations = []  # Evaluation per stability evaluation, in order
         self._eval_count = 0
-        requested = int(getattr(goal_handle.request, "max_workers", 0))
-        self.workers = min(requested, node.worker_count) if requested > 0 else node.worker_count
+        self.max_workers = int(getattr(goal_handle.request, "max_workers", 0))   # 0 = every worker
+        self.workers = 1              # candidates per batch: the usable workers (see execute)
+        self._incidents0 = len(node.pool.incidents)
+        self._trials0 = {ns: w.trials for ns, w in node.pool.workers.items()}
+
+    def _batch_size(self) -> int:
+        """Candidates hill climbing hands over at once: the workers usable now (capped by the
+        goal's ``max_workers``), so a worker that joins mid-run gets work from the next batch."""
+        n = max(1, self.node.worker_count)
+        return min(n, self.max_workers) if self.max_workers > 0 else n
 
     # stability of a batch of alpha vectors (G,) on the sim pool
     def _evaluate_alphas(self, alphas, tag: str = "c", seed_base: int | None = None):
@@ -41,12 +56,8 @@ class OptimizationRun:
             gaits.append(arrays_to_trajectory(self.problem.joint_names, self.problem.times, self.problem.gait(a)))
             ids.append(f"{self.run_name}/{tag}{k:05d}")
             seeds.append(seed_of(g.seed if seed_base is None else seed_base, k, g.repetitions))
-        from gait_optimizer_node.optimizer_node import Cancelled
-        try:
-            out = self.node.evaluate_gaits(gaits, ids, g.repetitions, seeds, self.goal_handle,
-                                           max_workers=self.workers, stabilizer=g.stabilizer)
-        except Cancelled:
-            raise OptimizationCancelled()
+        out = self.node.evaluate_gaits(gaits, ids, g.repetitions, seeds, self.goal_handle,
+                                       max_workers=self.max_workers, stabilizer=g.stabilizer)
         self.evaluations.extend(out)
         return out
 
@@ -62,6 +73,23 @@ class OptimizationRun:
                           min_regularity=min(e.min_regularity for e in parts),
                           lateral_swing=[s for e in parts for s in e.lateral_swing],
                           forward_distance=[s for e in parts for s in e.forward_distance])
+
+    def incidents(self) -> list:
+        """The pool's re-dispatches during this run (``worker_pool.Incident``)."""
+        return list(self.node.pool.incidents[self._incidents0:])
+
+    def _worker_trials(self) -> str:
+        """``/sim0: 12 trials, /sim1: 3 trials``: the trials each worker completed in this run."""
+        counts = {ns: w.trials - self._trials0.get(ns, 0) for ns, w in sorted(self.node.pool.workers.items())}
+        return ", ".join(f"{ns or '/'}: {n} trials" for ns, n in counts.items() if n > 0) or "none"
+
+    def _pool_note(self) -> str:
+        incidents = self.incidents()
+        if not incidents:
+            return ""
+        lost = sorted({i.namespace or "/" for i in incidents})
+        return (f"; {len(incidents)} trial(s) re-dispatched after losing worker(s) {', '.join(lost)} "
+                f"({incidents[0]}); trials per worker: {self._worker_trials()}")
 
     def _on_iteration(self, rec):
         self.history.append(rec)
@@ -84,12 +112,16 @@ class OptimizationRun:
         self.problem = problem_from_trajectories(*self.node.wait_references(self.goal_handle),
                                                  balance=g.balance)
         self.run_name = g.run_name or f"{g.method}_{_dt.datetime.now():%Y%m%d_%H%M%S}_s{g.seed}"
+        self.workers = self.node.wait_for_workers(self.goal_handle)
+        if self.max_workers > 0:
+            self.workers = min(self.workers, self.max_workers)
         bag_path = self.node._start_recording(self.run_name)
         self.run_name = bag_path.name
         log = self.node.get_logger()
         log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, stabilizer {g.stabilizer}, "
                  f"confirmations {g.confirmations}, delta_alpha {g.delta_alpha}, D {g.candidates}, "
-                 f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}")
+                 f"{g.max_iterations} iterations, {g.repetitions} runs per evaluation, bag {bag_path}; "
+                 f"sim workers now: {self.node.pool.describe()}")
 
         zeros = np.zeros(len(self.problem.group_names))
         initial = self._evaluate_alphas([zeros], tag="initial")[0]
@@ -103,10 +135,15 @@ class OptimizationRun:
             step_size=g.step_size if g.method == "policy_gradient" else None,
             convergence_threshold=g.convergence_threshold if g.convergence_threshold > 0 else None,
             confirmations=g.confirmations, **self.problem.optimizer_params(g.method))
-        result = opt.optimize(lambda alphas: [e.stable for e in self._evaluate_alphas(alphas)],
-                              max_iterations=g.max_iterations, callback=self._on_iteration,
-                              should_stop=lambda: self.goal_handle.is_cancel_requested)
-        cancelled = bool(result.cancelled) or self.goal_handle.is_cancel_requested
+
+        def evaluate(alphas):
+            out = [e.stable for e in self._evaluate_alphas(alphas)]
+            opt.batch_size = self._batch_size()
+            return out
+        result = opt.optimize(evaluate, max_iterations=g.max_iterations, callback=self._on_iteration,
+                              should_stop=lambda: self.node.should_stop(self.goal_handle))
+        stopped = self.node.stopping() and not self.goal_handle.is_cancel_requested
+        cancelled = bool(result.cancelled) or self.goal_handle.is_cancel_requested or stopped
 
         best = np.asarray(result.alpha, dtype=float)
         similarity = float(result.similarity)
@@ -124,11 +161,12 @@ class OptimizationRun:
             stable=bool(final.stable) if final is not None else bool(result.similarity == 0.0 and initial.stable),
             initial_lateral_swing=_mean(initial.lateral_swing),
             optimized_lateral_swing=_mean(final.lateral_swing) if final is not None else math.nan,
-            message=("cancelled: best stable gait so far" if cancelled
-                     else f"{result.stop_reason}; final gait {note}"))
+            message=("stopped (the optimizer is shutting down): best stable gait so far" if stopped
+                     else "cancelled: best stable gait so far" if cancelled
+                     else f"{result.stop_reason}; final gait {note}") + self._pool_note())
         self._write_report(bag_path, res, initial, final, optimized)
         if cancelled:
-            self.goal_handle.canceled()
+            end_goal(self.goal_handle, canceled=True)
         else:
             self.goal_handle.succeed()
         log.info(f"run {self.run_name} done: similarity {res.similarity:.4f}, {res.evaluations} evaluations, "
@@ -162,6 +200,9 @@ class OptimizationRun:
             f"final gait note:     {res.message}",
             f"lateral swing:       initial {swing0:.4f} m -> optimised {swing1:.4f} m ({change:+.1f} %)",
             f"stop:                {res.message}",
+            f"sim workers:         {self._worker_trials()}",
+        ] + [f"re-dispatched:       {i} ({_dt.datetime.fromtimestamp(i.wall_time):%H:%M:%S})"
+             for i in self.incidents()] + [
             "alpha per joint group:",
         ] + [f"  {n:16s} {a:.3f}" for n, a in zip(res.joint_groups, res.alpha)]
         (bag_path / "summary.txt").write_text("\n".join(lines) + "\n")
@@ -170,6 +211,19 @@ class OptimizationRun:
         from gait_sim_node.gait import write_trajectory_csv
         for name, traj in (("initial_gait.csv", p.robot), ("optimized_gait.csv", optimized)):
             write_trajectory_csv(bag_path / name, p.joint_names, p.times, traj)
+
+
+def end_goal(goal_handle, canceled: bool) -> None:
+    """End ``goal_handle``: CANCELED when its cancel was requested and ``canceled``, else ABORTED
+    (a goal stopped by the node's shutdown). Quietly nothing when the goal or the context is
+    already gone (Ctrl-C)."""
+    try:
+        if canceled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif goal_handle.is_active:
+            goal_handle.abort()
+    except Exception:      # the context ended under us: the client is gone with it
+        pass
 
 
 def _mean(values) -> float:

@@ -1,0 +1,385 @@
+"""The optimizer's pool of simulator workers: run-time discovery and fault-tolerant dispatch.
+
+A worker is any ``<ns>/execute_gait`` action server of type ``gait_interfaces/action/ExecuteGait``
+in the ROS graph (``ros2 run gait_sim_node sim --ros-args -r __ns:=/simK``, on this host or on
+another one in the same ROS domain). :class:`WorkerPool` finds them with rclpy's graph queries
+(``Node.get_node_names_and_namespaces`` + ``rclpy.action.get_action_server_names_and_types_by_node``:
+servers only; ``get_action_names_and_types`` would also list names that only a client, e.g. this
+node's own, still uses), at most every ``DISCOVERY_PERIOD_S`` while trials run, so a worker started
+after the optimizer joins the pool within a second.
+
+Which namespaces are used: the ``sim_namespaces`` patterns (:func:`parse_namespaces`). Each entry
+is a namespace (``/sim0``; ``""`` = the root namespace) or an ``fnmatch`` pattern (``*``,
+``/sim*``); an empty list means ``["*"]``, every namespace. Listed names are looked up at run time
+too: a listed worker that is not up yet joins when it appears, one that is gone is skipped.
+
+A worker is used only while a stability monitor judges it: something other than this node's own
+run recorder must subscribe to ``<ns>/foot_pressure_series`` (the trial's verdict comes from
+``/stability_verdict``; without a monitor for its namespace no verdict would ever arrive).
+
+Re-dispatch (:func:`run_trials`): a trial whose worker is lost goes back to the queue with a new
+trial id (``<id>-r1``, ``-r2``, ...; same gait, same noise seed) and runs on another worker. Lost
+means: the worker's server left the graph; or its goal ended ABORTED / CANCELED without our asking
+(``node shutting down ...``: a Ctrl-C'd worker); or no sign of life (goal response, a run's
+feedback, the result) for the stall timeout. A SIGKILLed worker stays in the graph until DDS's
+participant lease expires (Fast DDS: 20 s, measured), so in practice the stall timeout finds it
+first: ``worker_timeout_s`` when > 0, else ``STALL_FACTOR`` x the slowest run seen so far
+(at least ``MIN_STALL_S``; ``FIRST_STALL_S`` before any run has been seen). A worker that was
+lost is not used again until it has left the graph and come back (a restart) or its abandoned
+goal answers after all. Each loss is an :class:`Incident` (the run reports them).
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import fnmatch
+import threading
+import time
+from typing import Callable, Optional
+
+from action_msgs.msg import GoalStatus
+
+from gait_optimizer_node.optimizers import OptimizationCancelled
+
+EXECUTE_GAIT_TYPE = "gait_interfaces/action/ExecuteGait"
+ACTION_NAME = "execute_gait"
+#: s (wall) between two graph queries while trials run.
+DISCOVERY_PERIOD_S = 0.5
+#: Stall timeout = STALL_FACTOR x the slowest run seen (wall s), at least MIN_STALL_S;
+#: FIRST_STALL_S while no run has been seen (a first trial may wait for a busy worker's start-up).
+STALL_FACTOR = 4.0
+MIN_STALL_S = 10.0
+FIRST_STALL_S = 60.0
+#: Runs whose wall time the stall timeout looks at (the most recent ones).
+RECENT_RUNS = 50
+#: A trial lost this many times fails the goal (something else is wrong than one worker).
+MAX_ATTEMPTS = 4
+#: An unjudged worker (no monitor subscribes to its series) is reported after this long (s).
+UNJUDGED_WARN_S = 5.0
+
+
+def parse_namespaces(values) -> tuple:
+    """The ``sim_namespaces`` entries, normalised (trailing ``/`` stripped, ``"/"`` = ``""``,
+    the root). Empty = ``("*",)``. ValueError for duplicates or an entry that is neither a
+    namespace (``""`` or ``/...``) nor a pattern."""
+    out = []
+    for v in list(values or []):
+        if not isinstance(v, str):
+            raise ValueError(f"sim_namespaces: not a string: {v!r}")
+        v = v.strip()
+        v = v.rstrip("/") if v not in ("", "*") else v
+        if v and not (v.startswith("/") or is_pattern(v)):
+            raise ValueError(f"sim_namespaces: {v!r} is neither a namespace ('', '/sim0') nor a pattern ('*', '/sim*')")
+        out.append(v)
+    if len(set(out)) != len(out):
+        raise ValueError(f"sim_namespaces has duplicates: {list(values)}")
+    return tuple(out) or ("*",)
+
+
+def is_pattern(text: str) -> bool:
+    return any(c in text for c in "*?[")
+
+
+def matches(namespace: str, patterns) -> bool:
+    """True if ``namespace`` (``""`` = root) is one of ``patterns`` or matches one."""
+    return any(namespace == p or (is_pattern(p) and fnmatch.fnmatchcase(namespace, p)) for p in patterns)
+
+
+def explicit(patterns) -> list:
+    """The entries of ``patterns`` that name one namespace (no wildcard)."""
+    return [p for p in patterns if not is_pattern(p)]
+
+
+def label(namespace: str) -> str:
+    return namespace or "/"
+
+
+def discover(node) -> dict:
+    """``{namespace: "node_ns/node_name"}`` of every ExecuteGait server in the graph now."""
+    from rclpy.action import get_action_server_names_and_types_by_node
+    found = {}
+    for name, ns in node.get_node_names_and_namespaces():
+        try:
+            servers = get_action_server_names_and_types_by_node(node, name, ns)
+        except Exception:        # the node left between the two queries
+            continue
+        for action, types in servers:
+            if EXECUTE_GAIT_TYPE in types and action.rsplit("/", 1)[-1] == ACTION_NAME:
+                found[action[:-len(ACTION_NAME) - 1]] = f"{ns.rstrip('/')}/{name}"
+    return found
+
+
+@dataclasses.dataclass
+class Incident:
+    """A trial taken from a lost worker and queued again."""
+    trial_id: str        # the id it had on the lost worker
+    new_trial_id: str    # the id it runs under next
+    namespace: str       # the lost worker
+    reason: str
+    wall_time: float     # time.time() when it happened
+
+    def __str__(self) -> str:
+        return f"{self.trial_id} re-dispatched as {self.new_trial_id}: worker {label(self.namespace)} {self.reason}"
+
+
+class Worker:
+    """One ``<ns>/execute_gait`` server: its ActionClient and its standing in the pool."""
+
+    def __init__(self, namespace: str, client):
+        self.namespace = namespace
+        self.client = client
+        self.present = False          # seen by the last discovery
+        self.judged = False           # a monitor subscribes to its series
+        self.first_unjudged = None    # monotonic time it was first seen unjudged
+        self.warned_unjudged = False
+        self.lost_reason = ""         # non-empty: not used (see the module doc)
+        self.abandoned = None         # the future of the goal it was lost with
+        self.trials = 0               # trials it completed (this node's lifetime)
+
+    @property
+    def usable(self) -> bool:
+        return self.present and self.judged and not self.lost_reason
+
+
+class WorkerPool:
+    """The workers of ``patterns`` in ``node``'s graph (see the module doc).
+
+    ``ignore_subscribers``: ``(name, namespace)`` of nodes whose subscription to a worker's
+    series does not make it judged (this node's own recorder).
+    """
+
+    def __init__(self, node, patterns, callback_group=None, ignore_subscribers=()):
+        self.node = node
+        self.patterns = tuple(patterns)
+        self.callback_group = callback_group
+        self.ignore = {(n, ns.rstrip("/") or "/") for n, ns in ignore_subscribers}
+        self.workers: dict = {}
+        self.incidents: list = []
+        self._run_walls = collections.deque(maxlen=RECENT_RUNS)
+        self._last_refresh = -1e9
+        self._lock = threading.Lock()       # refresh: the goal's thread and worker_count callers
+
+    # ---- discovery ----------------------------------------------------------------------
+    def refresh(self, force: bool = False) -> None:
+        """Discover workers (at most every DISCOVERY_PERIOD_S unless ``force``)."""
+        with self._lock:
+            self._refresh(force)
+
+    def _refresh(self, force: bool) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_refresh < DISCOVERY_PERIOD_S:
+            return
+        self._last_refresh = now
+        found = {ns for ns in discover(self.node) if matches(ns, self.patterns)}
+        log = self.node.get_logger()
+        for ns in sorted(found - set(self.workers)):
+            from rclpy.action import ActionClient
+
+            from gait_interfaces.action import ExecuteGait
+            self.workers[ns] = Worker(ns, ActionClient(self.node, ExecuteGait, f"{ns}/{ACTION_NAME}",
+                                                       callback_group=self.callback_group))
+        for ns, w in self.workers.items():
+            was = w.present
+            w.present = ns in found
+            if was and not w.present:
+                log.info(f"sim worker {label(ns)} left the graph")
+                if w.lost_reason:          # gone: a worker that comes back is a new one
+                    w.lost_reason, w.abandoned = "", None
+            if w.abandoned is not None and w.abandoned.done():
+                log.info(f"sim worker {label(ns)} answers again: back in the pool")
+                w.lost_reason, w.abandoned = "", None
+            if w.present:
+                judged = self._judged(ns)
+                if judged and not w.judged and not w.lost_reason:
+                    log.info(f"sim worker {label(ns)} joined the pool")
+                if not judged:
+                    w.first_unjudged = w.first_unjudged or now
+                    if not w.warned_unjudged and now - w.first_unjudged > UNJUDGED_WARN_S:
+                        w.warned_unjudged = True
+                        log.warning(f"sim worker {label(ns)} is not used: no stability monitor subscribes to "
+                                    f"{ns}/foot_pressure_series (start the monitor with it in sim_namespaces)")
+                else:
+                    w.first_unjudged, w.warned_unjudged = None, False
+                w.judged = judged
+
+    def _judged(self, ns: str) -> bool:
+        try:
+            subs = self.node.get_subscriptions_info_by_topic(f"{ns}/foot_pressure_series")
+        except Exception:
+            return False
+        return any((s.node_name, s.node_namespace.rstrip("/") or "/") not in self.ignore for s in subs)
+
+    def usable(self) -> list:
+        """Workers to send trials to now, by namespace."""
+        with self._lock:
+            workers = sorted(self.workers.items())
+        return [w for ns, w in workers if w.usable and w.client.server_is_ready()]
+
+    def wait(self, should_stop: Callable[[], bool], timeout_s: float, want_all_listed: bool = True) -> int:
+        """Wait until a worker is usable and (``want_all_listed``) every explicitly listed
+        namespace has a usable worker, or ``timeout_s``; return the usable count (0 = none).
+        OptimizationCancelled when ``should_stop()``."""
+        deadline = time.monotonic() + timeout_s
+        listed = explicit(self.patterns) if want_all_listed else []
+        while True:
+            if should_stop():
+                raise OptimizationCancelled()
+            self.refresh(force=True)
+            ready = {w.namespace for w in self.usable()}
+            if ready and all(ns in ready for ns in listed):
+                return len(ready)
+            if time.monotonic() > deadline:
+                return len(ready)
+            time.sleep(0.1)
+
+    def describe(self) -> str:
+        """``/sim0 (3 trials), /sim1 (lost: ...)``: every worker seen so far."""
+        parts = []
+        for ns, w in sorted(self.workers.items()):
+            state = f"{w.trials} trials"
+            if w.lost_reason:
+                state += f", lost: {w.lost_reason}"
+            elif not w.present:
+                state += ", gone"
+            elif not w.judged:
+                state += ", not judged by a monitor"
+            parts.append(f"{label(ns)} ({state})")
+        return ", ".join(parts) or "none"
+
+    # ---- stall timeout ------------------------------------------------------------------
+    def note_run_wall(self, seconds: float) -> None:
+        self._run_walls.append(float(seconds))
+
+    def stall_timeout(self, configured: float = 0.0) -> float:
+        """s without a sign of life after which a worker's trial is re-dispatched."""
+        if configured > 0:
+            return float(configured)
+        if not self._run_walls:
+            return FIRST_STALL_S
+        return max(MIN_STALL_S, STALL_FACTOR * max(self._run_walls))
+
+
+@dataclasses.dataclass
+class Trial:
+    """One ExecuteGait goal to run: ``make_goal(trial_id)`` builds it (the id changes on re-dispatch)."""
+    index: int
+    trial_id: str
+    make_goal: Callable[[str], object]
+    attempt: int = 0
+    base_id: str = ""
+
+    def __post_init__(self) -> None:
+        self.base_id = self.base_id or self.trial_id
+
+
+class _Slot:
+    """A trial on a worker."""
+
+    def __init__(self, trial: Trial, worker: Worker, pool: WorkerPool):
+        self.trial, self.worker, self.pool = trial, worker, pool
+        self.handle = None
+        self.result = None
+        now = time.monotonic()
+        self.t_sent = self.t_alive = now
+        self.send = worker.client.send_goal_async(trial.make_goal(trial.trial_id), feedback_callback=self._on_feedback)
+
+    def _on_feedback(self, _msg) -> None:          # executor thread: a run finished
+        now = time.monotonic()
+        self.pool.note_run_wall(now - self.t_alive)
+        self.t_alive = now
+
+
+def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool],
+               on_result: Callable[[Trial, object], None], max_workers: int = 0,
+               stall_timeout_s: float = 0.0, wait_s: float = 30.0, poll_s: float = 0.005) -> None:
+    """Run every trial on the pool's usable workers, one at a time per worker, at most
+    ``max_workers`` at once (0 = every usable worker); re-dispatch the trials of lost workers
+    (module doc). ``on_result(trial, result)`` gets each SUCCEEDED ExecuteGait result (the
+    caller then waits for its verdict). OptimizationCancelled when ``should_stop()`` (running
+    goals are cancelled); RuntimeError when a worker rejects or fails a trial, when a trial is
+    lost MAX_ATTEMPTS times, or when no worker is usable for ``wait_s``."""
+    log = pool.node.get_logger()
+    pending = collections.deque(trials)
+    inflight: dict = {}              # namespace -> _Slot
+    no_worker_since = None
+    try:
+        while pending or inflight:
+            if should_stop():
+                raise OptimizationCancelled()
+            pool.refresh()
+            if pending:
+                free = [w for w in pool.usable() if w.namespace not in inflight]
+                room = (max_workers - len(inflight)) if max_workers > 0 else len(free)
+                for w in free[:max(0, room)]:
+                    if not pending:
+                        break
+                    trial = pending.popleft()
+                    inflight[w.namespace] = _Slot(trial, w, pool)
+                if not inflight:
+                    no_worker_since = no_worker_since or time.monotonic()
+                    if time.monotonic() - no_worker_since > wait_s:
+                        raise RuntimeError(f"no usable ExecuteGait server for {wait_s:.0f} s (workers seen: "
+                                           f"{pool.describe()}; patterns {list(pool.patterns)})")
+                else:
+                    no_worker_since = None
+            timeout = pool.stall_timeout(stall_timeout_s)
+            now = time.monotonic()
+            for ns in list(inflight):
+                slot = inflight[ns]
+                trial, w = slot.trial, slot.worker
+                lost = ""
+                if slot.handle is None and slot.send.done():
+                    slot.handle = slot.send.result()
+                    if not slot.handle.accepted:
+                        raise RuntimeError(f"sim worker {label(ns)} rejected trial {trial.trial_id}")
+                    slot.t_alive = time.monotonic()
+                    slot.result = slot.handle.get_result_async()
+                if slot.result is not None and slot.result.done():
+                    wrapped = slot.result.result()
+                    if wrapped.status == GoalStatus.STATUS_SUCCEEDED:
+                        del inflight[ns]
+                        w.trials += 1
+                        on_result(trial, wrapped.result)
+                        continue
+                    message = wrapped.result.message
+                    if wrapped.status == GoalStatus.STATUS_CANCELED or message.startswith("node shutting down"):
+                        lost = f"ended trial {trial.trial_id} early (status {wrapped.status}: {message})"
+                    else:   # a simulator failure is not a stability verdict: stop with its reason
+                        raise RuntimeError(f"sim worker {label(ns)} did not execute trial {trial.trial_id} "
+                                           f"(status {wrapped.status}): {message}")
+                elif not w.present:
+                    lost = "left the graph"
+                elif now - slot.t_alive > timeout:
+                    lost = f"gave no sign of life for {now - slot.t_alive:.1f} s (stall timeout {timeout:.1f} s)"
+                if lost:
+                    del inflight[ns]
+                    _lose(pool, slot, lost, pending, log)
+            time.sleep(poll_s)
+    finally:
+        for slot in inflight.values():      # cancelled / failed: stop what still runs
+            if slot.handle is not None and slot.handle.accepted:
+                try:
+                    slot.handle.cancel_goal_async()
+                except Exception:
+                    pass
+
+
+def _lose(pool: WorkerPool, slot: _Slot, reason: str, pending, log) -> None:
+    trial, w = slot.trial, slot.worker
+    w.lost_reason = reason
+    w.abandoned = slot.result if slot.result is not None else slot.send
+    if slot.handle is not None and slot.handle.accepted:
+        try:
+            slot.handle.cancel_goal_async()
+        except Exception:
+            pass
+    trial.attempt += 1
+    if trial.attempt >= MAX_ATTEMPTS:
+        raise RuntimeError(f"trial {trial.trial_id} lost {trial.attempt} times (last: worker {label(w.namespace)} "
+                           f"{reason})")
+    old = trial.trial_id
+    trial.trial_id = f"{trial.base_id}-r{trial.attempt}"
+    incident = Incident(old, trial.trial_id, w.namespace, reason, time.time())
+    pool.incidents.append(incident)
+    log.warning(f"{incident}")
+    pending.appendleft(trial)

@@ -1,0 +1,261 @@
+"""The optimizer's worker pool (issue 9 item 4): run-time discovery and re-dispatch.
+
+- A sim worker process killed with SIGKILL in the middle of a trial: the OptimizeGait goal
+  succeeds on the remaining worker, the lost trial runs again as ``<id>-r1``, the result and the
+  run's summary.txt say so, and the bag opens with every verdict (a trial verdict for each of the
+  result's evaluations, and the per-run verdicts of the lost trial's finished run).
+- A worker started after the optimizer (in a namespace nobody listed) is discovered and used.
+- The ``sim_namespaces`` patterns (plain Python).
+
+Every test that starts processes runs in a ROS domain of its own (``own_domain``).
+"""
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+
+ROS2 = shutil.which("ros2")
+needs_ros2 = pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
+
+
+# ---- plain Python ---------------------------------------------------------------------------
+def test_namespace_patterns():
+    from gait_optimizer_node.worker_pool import explicit, matches, parse_namespaces
+    assert parse_namespaces([]) == ("*",) and parse_namespaces(None) == ("*",)
+    assert parse_namespaces(["", "/sim0/", " /lab* "]) == ("", "/sim0", "/lab*")
+    with pytest.raises(ValueError, match="duplicates"):
+        parse_namespaces(["", "/"])
+    with pytest.raises(ValueError, match="neither a namespace"):
+        parse_namespaces(["sim0"])
+    patterns = parse_namespaces(["/sim*", ""])
+    assert matches("/sim3", patterns) and matches("", patterns) and not matches("/lab/w1", patterns)
+    assert matches("/lab/w1", ("*",)) and matches("", ("*",))
+    assert explicit(("*", "/sim0", "")) == ["/sim0", ""]
+
+
+def test_stall_timeout_follows_the_runs():
+    from gait_optimizer_node import worker_pool as wp
+    pool = wp.WorkerPool.__new__(wp.WorkerPool)
+    pool._run_walls = __import__("collections").deque(maxlen=wp.RECENT_RUNS)
+    assert pool.stall_timeout() == wp.FIRST_STALL_S
+    pool.note_run_wall(0.5)
+    assert pool.stall_timeout() == wp.MIN_STALL_S
+    pool.note_run_wall(7.0)
+    assert pool.stall_timeout() == pytest.approx(wp.STALL_FACTOR * 7.0)
+    assert pool.stall_timeout(3.0) == 3.0
+
+
+# ---- helpers for the process tests ----------------------------------------------------------
+def _children(pid: int) -> list:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = pathlib.Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return pathlib.Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _wait(future, timeout_s):
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s) or future.done(), f"timed out after {timeout_s} s"
+    return future.result()
+
+
+def _kill_group(proc):
+    if proc is not None and proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def _series_qos():
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def _trial_verdicts(bag_path, run_name):
+    """{trial id: [repetition, ...]} of the run's /stability_verdict messages in the bag."""
+    from gait_optimizer_node.recording import deserialize
+    out = {}
+    for v in deserialize(bag_path, "/stability_verdict"):
+        if v.trial_id.startswith(run_name + "/"):
+            out.setdefault(v.trial_id, []).append(int(v.repetition))
+    return out
+
+
+# ---- (a) a worker killed mid-trial ----------------------------------------------------------
+@pytest.mark.slow
+@needs_ros2
+def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp_path):
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import MultiThreadedExecutor
+
+    from gait_interfaces.action import OptimizeGait
+    from gait_interfaces.msg import FootPressureSeries
+
+    log = open(tmp_path / "graph.log", "w+")
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "2",
+                             "--seed", "3", "--bag-dir", str(tmp_path / "bags"), "--publish-rate", "0"],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    node = rclpy.create_node("worker_pool_test", context=ros_context)
+    series = {"/sim0": [], "/sim1": []}
+    killed = threading.Event()
+    kill_time = []
+    sim1 = []
+
+    def on_series(ns, msg):
+        series[ns].append((time.monotonic(), msg.trial_id, msg.repetition, msg.last_in_trial))
+        # /sim1 has finished the first run of a multi-run trial: kill it during the next one (a
+        # moment later, so that its series has reached every subscriber: a killed writer's
+        # undelivered samples die with it)
+        if ns == "/sim1" and sim1 and not killed.is_set() and msg.repetition == 0 and not msg.last_in_trial:
+            killed.set()
+            threading.Timer(0.3, kill).start()
+
+    def kill():
+        os.kill(sim1[0], signal.SIGKILL)
+        kill_time.append(time.monotonic())
+    for ns in series:
+        node.create_subscription(FootPressureSeries, f"{ns}/foot_pressure_series",
+                                 lambda m, ns=ns: on_series(ns, m), _series_qos())
+    executor = MultiThreadedExecutor(num_threads=2, context=ros_context)
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    try:
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and not sim1:
+            for launcher in _children(proc.pid):
+                sim1 = [p for p in _children(launcher) if "__ns:=/sim1" in _cmdline(p)]
+            time.sleep(0.2)
+        assert sim1, "no /sim1 worker process"
+        client = ActionClient(node, OptimizeGait, "/optimize_gait")
+        assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
+        goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=4,
+                                 confirmations=-1, seed=1, run_name="killed_worker")
+        t0 = time.monotonic()
+        handle = _wait(client.send_goal_async(goal), 60)
+        assert handle.accepted
+        wrapped = _wait(handle.get_result_async(), 150)
+        t_end = time.monotonic()
+        text = pathlib.Path(log.name).read_text()
+        assert killed.is_set(), "the test never saw /sim1 in the middle of a trial"
+        assert wrapped.status == 4, (wrapped.result.message, text[-3000:])          # SUCCEEDED
+        res = wrapped.result
+        assert "re-dispatched" in res.message and "/sim1" in res.message, res.message
+        assert "/sim1/gait_sim" in text and "exited unexpectedly with code -9" in text, text[-3000:]
+
+        # the lost trial: one finished run on /sim1, then all of it again on /sim0 as <id>-r1
+        lost = [tid for _, tid, rep, last in series["/sim1"] if rep == 0 and not last][-1]
+        rerun = [t for t, tid, rep, _ in series["/sim0"] if tid == lost + "-r1"]
+        assert rerun, (lost, series["/sim0"][-10:])
+        print(f"\nSIGKILL -> re-dispatched trial's first run done on /sim0: {rerun[0] - kill_time[0]:.1f} s; "
+              f"goal {t_end - t0:.1f} s")
+
+        summary = (pathlib.Path(res.bag_path) / "summary.txt").read_text()
+        assert f"re-dispatched:       {lost} re-dispatched as {lost}-r1: worker /sim1" in summary, summary
+        # the bag opens with every verdict: a trial verdict for every evaluation of the result
+        # (the lost trial's under its new id), and the lost trial's finished run
+        verdicts = _trial_verdicts(res.bag_path, pathlib.Path(res.bag_path).name)
+        judged = sorted(t for t, reps in verdicts.items() if -1 in reps)
+        assert len(judged) == res.evaluations, (len(judged), res.evaluations, sorted(verdicts))
+        assert lost + "-r1" in judged and lost not in judged
+        assert 0 in verdicts[lost], verdicts.get(lost)
+        from gait_optimizer_node.recording import summarize
+        topics = {t.name: t.count for t in summarize(res.bag_path).topics}
+        assert topics.get("/sim1/foot_pressure_series", 0) >= 1, topics       # recorded before the kill
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        if proc.poll() is None:
+            for launcher in _children(proc.pid):
+                os.kill(launcher, signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                pass
+        _kill_group(proc)
+        log.close()
+
+
+# ---- (b) a worker started after the optimizer -----------------------------------------------
+@pytest.mark.slow
+@needs_ros2
+def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, tmp_path):
+    """No worker when the goal arrives: the optimizer (``sim_namespaces`` default: every
+    namespace) waits; a worker started then, in ``/lab7`` (listed nowhere but in the monitor's
+    and recorder's namespaces), is discovered and runs the whole optimisation."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.parameter import Parameter
+
+    from gait_interfaces.action import OptimizeGait
+    from gait_optimizer_node.executors import GraphExecutors
+    from gait_optimizer_node.optimizer_node import OptimizerNode
+    from gait_optimizer_node.recorder_node import RunRecorder
+    from gait_optimizer_node.recording import summarize
+    from mocap_preprocessor_node.preprocessor_node import PreprocessorNode
+    from stability_monitor_node.monitor_node import StabilityMonitor
+
+    ctx = {"context": ros_context}
+    watched = [Parameter("sim_namespaces", value=["/lab7"])]
+    recorder = RunRecorder(parameter_overrides=watched, **ctx)
+    nodes = [PreprocessorNode(**ctx), StabilityMonitor(parameter_overrides=watched, **ctx), recorder,
+             OptimizerNode(recorder=recorder, parameter_overrides=[
+                 Parameter("bag_dir", value=str(tmp_path / "bags")), Parameter("worker_wait_s", value=90.0)], **ctx)]
+    client_node = rclpy.create_node("late_worker_test", context=ros_context)
+    runner = GraphExecutors(nodes + [client_node]).start()
+    worker = None
+    log = open(tmp_path / "worker.log", "w+")
+    try:
+        client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
+        assert client.wait_for_server(timeout_sec=20.0)
+        # the references come from the preprocessor and (robot gait) a sim worker: the goal is
+        # accepted now and waits for both
+        goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=5,
+                                 confirmations=-1, seed=2, run_name="late_worker")
+        handle = _wait(client.send_goal_async(goal), 30)
+        assert handle.accepted
+        assert nodes[-1].worker_count == 0
+        worker = subprocess.Popen([ROS2, "run", "gait_sim_node", "sim", "--ros-args", "-r", "__ns:=/lab7",
+                                   "-p", "publish_rate:=0.0"], stdout=log, stderr=subprocess.STDOUT,
+                                  start_new_session=True)
+        wrapped = _wait(handle.get_result_async(), 150)
+        assert wrapped.status == 4, wrapped.result.message
+        res = wrapped.result
+        summary = (pathlib.Path(res.bag_path) / "summary.txt").read_text()
+        assert f"sim workers:         /lab7: {res.evaluations} trials" in summary, summary
+        topics = {t.name: t.count for t in summarize(res.bag_path).topics}
+        assert topics.get("/lab7/foot_pressure_series", 0) >= 5 * res.evaluations, topics
+        verdicts = _trial_verdicts(res.bag_path, pathlib.Path(res.bag_path).name)
+        assert sum(-1 in reps for reps in verdicts.values()) == res.evaluations
+        assert runner.alive() and not runner.errors, runner.errors
+    finally:
+        runner.shutdown()
+        if worker is not None and worker.poll() is None:
+            worker.send_signal(signal.SIGINT)
+            try:
+                worker.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                pass
+        _kill_group(worker)
+        log.close()
