@@ -3,10 +3,15 @@
 Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressure_series``
 (one message per run: the run's whole pressure series, reliable), ``<ns>/foot_pressure`` and
 ``<ns>/joint_states`` (the decimated sensor-data streams), to ``/stability_verdict``, ``/optimization_progress`` and the latched
-``/robot_gait`` and ``/human_reference``; while a recording is open (``start(path)`` ..
+``/robot_gait`` and ``/human_reference``, and, for viewers (RViz2, Foxglove), to every worker's
+latched ``<ns>/robot_description`` (the URDF) and to ``/tf`` (the workers' link poses, a stream
+drained like the others); while a recording is open (``start(path)`` ..
 ``stop()``, called by the optimizer node in the same process) every message goes to a
 :class:`~gait_optimizer_node.recording.BagRecorder`. The latched topics' latest
-messages are written when a recording starts, so every bag is self-contained.
+messages are written when a recording starts, so every bag is self-contained (a bag opened in
+Foxglove has the URDF from its first moment). ``tf2_msgs/msg/TFMessage`` and
+``std_msgs/msg/String`` are in rosbags' Jazzy typestore, so they need no registration (the
+gait_interfaces types are registered from their .msg files, ``recording.make_typestore``).
 
 Parameter ``bag_format`` (string, ``mcap`` by default, or ``sqlite3``): the storage of the
 next recording; may be changed at run time (``ros2 param set /run_recorder bag_format sqlite3``),
@@ -35,9 +40,15 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
+
+try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
+    from tf2_msgs.msg import TFMessage
+except ImportError:     # pragma: no cover - built without it: /tf is not recorded
+    TFMessage = None
 
 def _type_name(cls) -> str:
     return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
@@ -76,7 +87,7 @@ class RunRecorder(Node):
         namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
         self._lock = threading.Lock()
         self._recorder = None
-        self._latched: dict[str, bytes] = {}
+        self._latched: dict[str, tuple[str, bytes]] = {}     # topic -> (type, latest message)
         topics = [("/stability_verdict", StabilityVerdict, EVENT_QOS),
                   ("/optimization_progress", OptimizationProgress, EVENT_QOS),
                   ("/robot_gait", JointTrajectory, LATCHED_QOS),
@@ -84,9 +95,14 @@ class RunRecorder(Node):
         streams = []
         for ns in namespaces:
             topics.append((f"{ns}/foot_pressure_series", FootPressureSeries, SERIES_QOS))
+            topics.append((f"{ns}/robot_description", String, LATCHED_QOS))
             streams.append((f"{ns}/foot_pressure", FootPressure, STREAM_QOS))
             if self.get_parameter("record_joint_states").value:
                 streams.append((f"{ns}/joint_states", JointState, STREAM_QOS))
+        if TFMessage is not None:
+            # one /tf for every worker (their frames carry the worker's prefix, e.g. sim1/chest)
+            streams.append(("/tf", TFMessage, STREAM_QOS))
+        self._latched_topics = frozenset(t for t, _, qos in topics if qos is LATCHED_QOS)
         for topic, cls, qos in topics:
             self.create_subscription(cls, topic, lambda data, t=topic, ty=_type_name(cls): self._on_message(t, ty, data),
                                      qos, raw=True)
@@ -116,9 +132,9 @@ class RunRecorder(Node):
         return self.get_parameter("bag_format").value
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
-        if topic in ("/robot_gait", "/human_reference"):
+        if topic in self._latched_topics:
             with self._lock:
-                self._latched[topic] = data
+                self._latched[topic] = (msgtype, data)
         recorder = self._recorder
         if recorder is None:
             return
@@ -168,8 +184,8 @@ class RunRecorder(Node):
         stamp = self.get_clock().now().nanoseconds
         with self._lock:
             latched = dict(self._latched)
-        for topic, data in latched.items():
-            recorder.write(topic, "trajectory_msgs/msg/JointTrajectory", data, stamp)
+        for topic, (msgtype, data) in latched.items():
+            recorder.write(topic, msgtype, data, stamp)
         self._recorder = recorder
         self.get_logger().info(f"recording {len(self.recorded_topics)} topics to {recorder.path} ({recorder.storage})")
         return recorder.path

@@ -49,8 +49,9 @@ _SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
 #: rosbag2 metadata version (Jazzy writes version 8).
 BAG_VERSION = 8
 
-#: QoS written into the bag's metadata: latched topics must be replayed transient-local.
-LATCHED_TOPIC_SUFFIXES = ("robot_gait", "human_reference")
+#: QoS written into the bag's metadata: latched topics must be replayed transient-local
+#: (``<ns>/robot_description``: the URDF a viewer needs before the first pose).
+LATCHED_TOPIC_SUFFIXES = ("robot_gait", "human_reference", "robot_description")
 
 
 def interface_dirs() -> list[pathlib.Path]:
@@ -66,7 +67,11 @@ def interface_dirs() -> list[pathlib.Path]:
 
 
 def make_typestore():
-    """The ROS 2 Jazzy typestore of rosbags plus this project's gait_interfaces messages."""
+    """The ROS 2 Jazzy typestore of rosbags plus this project's gait_interfaces messages.
+
+    Standard types the graph publishes (sensor_msgs, std_msgs/String for robot_description,
+    tf2_msgs/TFMessage for /tf, ...) are in rosbags' Jazzy store already, with the definitions
+    the bag's schema then carries; only gait_interfaces is registered from its .msg files."""
     store = get_typestore(Stores.ROS2_JAZZY)
     for d in interface_dirs()[:1]:
         types = {}

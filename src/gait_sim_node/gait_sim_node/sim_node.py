@@ -79,7 +79,7 @@ from typing import Optional
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -87,14 +87,21 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gait_interfaces.action import ExecuteGait
 from gait_interfaces.msg import FootPressure, FootPressureSeries
 
+try:        # ROS 2's tf2_msgs, or the workspace's vendor/tf2_msgs (setup.sh builds it where missing)
+    from tf2_msgs.msg import TFMessage
+except ImportError:     # pragma: no cover - a workspace built without it: no /tf (logged)
+    TFMessage = None
+
 from . import gait as gait_mod
 from . import model as model_mod
 from . import trial as trial_mod
+from . import urdf as urdf_mod
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
 #: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
@@ -125,7 +132,23 @@ ROBOT_GAIT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
                             history=HistoryPolicy.KEEP_LAST)
 
-_DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "real_time_factor",
+#: robot_description: latched (transient-local, reliable, depth 1), as robot_state_publisher
+#: offers it, so RViz2's RobotModel / Foxglove get it whenever they connect.
+ROBOT_DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                   history=HistoryPolicy.KEEP_LAST)
+#: /tf: what tf2's TransformBroadcaster offers (reliable, volatile, keep last 100). Not sensor
+#: data: tf2's TransformListener (RViz2) subscribes RELIABLE, and a best-effort writer would
+#: never match it. A reliable KEEP_LAST writer does not wait for slow readers either: it
+#: overwrites its oldest sample.
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: Default rate of the poses on /tf [Hz of simulated time] (see the package README for the cost).
+DEFAULT_TF_RATE_HZ = 25.0
+#: Characters of a frame prefix (ROS names: letters, digits, _ and / as separators).
+_FRAME_PREFIX_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_/")
+
+_DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "tf_rate", "real_time_factor",
                    "repetitions_default")
 
 
@@ -196,6 +219,17 @@ def validate_parameter(name: str, value) -> Optional[str]:
         if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
             return (f"publish_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
                     f"(the control rate; 0 = no per-sample streams), got {value!r}")
+    elif name == "tf_rate":
+        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
+            return (f"tf_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
+                    f"(0 = no poses on /tf), got {value!r}")
+    elif name == "frame_prefix":
+        if not (isinstance(value, str) and set(value) <= _FRAME_PREFIX_CHARS and not value.startswith("/")
+                and "//" not in value):
+            return (f"frame_prefix must be empty or a relative ROS name ending in '/' "
+                    f"(letters, digits, _, /), got {value!r}")
+        if value and not value.endswith("/"):
+            return f"frame_prefix must end in '/' (e.g. 'sim1/'), got {value!r}"
     elif name == "joint_states_rate":
         if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
             return (f"joint_states_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
@@ -227,6 +261,13 @@ def validate_parameter(name: str, value) -> Optional[str]:
         if field == "double_support" and not 0.0 <= value < 0.5:
             return f"cpg.double_support must be in [0, 0.5), got {value}"
     return None
+
+
+def frame_prefix_for(namespace: str) -> str:
+    """The default frame prefix of a worker in ``namespace``: ``""`` in the root namespace,
+    ``"sim1/"`` in ``/sim1`` (so the links of a pool's robots are told apart on one /tf)."""
+    ns = namespace.strip("/")
+    return f"{ns}/" if ns else ""
 
 
 def stream_every(rate_hz: float) -> int:
@@ -297,6 +338,65 @@ def _set_stamp(stamp, t: float) -> None:
 # the node
 # ------------------------------------------------------------------------------------------
 
+class TfTemplate:
+    """The serialized ``tf2_msgs/TFMessage`` of a robot's poses, rewritten in place per publish.
+
+    A TFMessage holds one TransformStamped per link (28 for the HOAP-2): building and
+    converting 28 Python sub-messages costs several hundred microseconds per message, so the
+    message is serialized once (rclpy's serializer, CDR) with distinct sentinel values and only
+    the bytes of the stamps and of the 7 numbers per transform are overwritten afterwards (one
+    numpy assignment each); ``publish`` hands the bytes to rclpy's raw publish. The layout is
+    found, not assumed: every sentinel must occur exactly once in the template.
+    """
+
+    def __init__(self, frames) -> None:
+        import struct
+
+        from geometry_msgs.msg import TransformStamped
+        from rclpy.serialization import serialize_message
+        msg = TFMessage()
+        n = len(frames)
+        for k, (parent, child) in enumerate(frames):
+            ts = TransformStamped()
+            ts.header.frame_id, ts.child_frame_id = parent, child
+            ts.header.stamp.sec, ts.header.stamp.nanosec = 1_000_000 + k, 2_000_000 + k
+            t, r = ts.transform.translation, ts.transform.rotation
+            t.x, t.y, t.z, r.x, r.y, r.z, r.w = (float(1000 + 7 * k + f) for f in range(7))
+            msg.transforms.append(ts)
+        self.buffer = bytearray(serialize_message(msg))
+        raw = bytes(self.buffer)
+        if raw[:2] != b"\x00\x01":
+            raise RuntimeError(f"unexpected CDR encapsulation {raw[:4]!r} (expected little-endian CDR)")
+
+        def find(pattern: bytes) -> int:
+            at = raw.find(pattern)
+            if at < 0 or raw.find(pattern, at + 1) >= 0:
+                raise RuntimeError("TFMessage template: sentinel not found exactly once")
+            return at
+
+        values = np.empty((n, 7), dtype=np.int64)
+        stamps = np.empty(n, dtype=np.int64)
+        for k in range(n):
+            stamps[k] = find(struct.pack("<iI", 1_000_000 + k, 2_000_000 + k))
+            for f in range(7):
+                values[k, f] = find(struct.pack("<d", float(1000 + 7 * k + f)))
+        self.n = n
+        self._u8 = np.frombuffer(self.buffer, dtype=np.uint8)
+        # byte indices: (n * 7 * 8) for the values, (n * 8) for the stamps
+        self._value_idx = (values[:, :, None] + np.arange(8)).reshape(-1)
+        self._stamp_idx = (stamps[:, None] + np.arange(8)).reshape(-1)
+        self._stamp = np.zeros(2, dtype="<u4")
+
+    def fill(self, transforms: np.ndarray, stamp_s: float) -> bytes:
+        """The serialized message: ``transforms`` (n, 7) [x y z qx qy qz qw] per frame, every
+        header stamped ``stamp_s`` [s]."""
+        ns = int(round(stamp_s * 1e9))
+        self._stamp[0], self._stamp[1] = ns // 1_000_000_000, ns % 1_000_000_000
+        self._u8[self._stamp_idx] = np.tile(self._stamp.view(np.uint8), self.n)
+        self._u8[self._value_idx] = np.ascontiguousarray(transforms, dtype="<f8").reshape(-1).view(np.uint8)
+        return bytes(self.buffer)
+
+
 class _StreamPublisher:
     """The per-sample streams of one trial, for viewers and bags: every ``every_js``-th control
     sample on ``joint_states`` and every ``every_fp``-th on ``foot_pressure`` (0 = off), and
@@ -319,6 +419,7 @@ class _StreamPublisher:
         self.fp = FootPressure()
         self.every_fp = 0
         self.every_js = 0
+        self.every_tf = 0
         self.rtf = 0.0
         self.base_time = 0.0          # node sim clock [s] at the start of the current run
         self.last_time = 0.0          # run time [s] of the last sample seen in the current run
@@ -329,20 +430,23 @@ class _StreamPublisher:
     @property
     def wants_samples(self) -> bool:
         """Whether the runner must call ``on_sample`` (a stream is on, or runs are paced)."""
-        return bool(self.every_fp or self.every_js or self.rtf > 0.0)
+        return bool(self.every_fp or self.every_js or self.every_tf or self.rtf > 0.0)
 
     @property
     def sample_every(self) -> int:
         """The runner's ``sample_every``: the gcd of the streams' decimations (every sample a
         stream publishes is on its grid; 25 Hz streams at 100 Hz control: 4). Pacing alone
         (``rtf`` > 0, no stream) keeps a call per control sample."""
-        ks = [k for k in (self.every_fp, self.every_js) if k > 0]
+        ks = [k for k in (self.every_fp, self.every_js, self.every_tf) if k > 0]
         return math.gcd(*ks) if ks else 1
 
-    def start_trial(self, trial_id: str, every_fp: int, every_js: int, rtf: float, sim_clock: float) -> None:
-        """``every_fp`` / ``every_js``: publish every k-th control sample (0 = not at all);
-        ``rtf``: simulated s per wall s (0 = unpaced); ``sim_clock``: node sim time [s]."""
+    def start_trial(self, trial_id: str, every_fp: int, every_js: int, rtf: float, sim_clock: float,
+                    every_tf: int = 0) -> None:
+        """``every_fp`` / ``every_js`` / ``every_tf``: publish foot_pressure / joint_states / the
+        poses on /tf every k-th control sample (0 = not at all); ``rtf``: simulated s per wall s
+        (0 = unpaced); ``sim_clock``: node sim time [s]."""
         self.every_fp, self.every_js = max(0, int(every_fp)), max(0, int(every_js))
+        self.every_tf = max(0, int(every_tf)) if getattr(self.node, "_tf_pub", None) is not None else 0
         self.rtf = float(rtf)
         self.fp.trial_id = trial_id
         self.sim0 = sim_clock
@@ -380,6 +484,8 @@ class _StreamPublisher:
             fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
                 float(p[0]), float(p[1]), float(p[2]), float(p[3]))
             self.node._fp_pub.publish(fp)
+        if self.every_tf and not i % self.every_tf and s.base is not None:
+            self.node.publish_poses(s.base, s.qpos, t)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf
             ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)
@@ -438,6 +544,26 @@ class SimNode(Node):
         self._series_pub = self.create_publisher(FootPressureSeries, "foot_pressure_series",
                                                  FOOT_PRESSURE_SERIES_QOS)
         self._gait_pub = self.create_publisher(JointTrajectory, "/robot_gait", ROBOT_GAIT_QOS)
+        # --- what a viewer needs to draw the robot: the URDF (latched) and the poses on /tf
+        self.frames = urdf_mod.RobotFrames(self.model, prefix=p("frame_prefix"),
+                                           joint_names=self.runner.joint_names)
+        self.robot_description = self.frames.urdf()
+        self._description_pub = self.create_publisher(String, "robot_description", ROBOT_DESCRIPTION_QOS)
+        self._description_pub.publish(String(data=self.robot_description))
+        self._tf_pub = None
+        if TFMessage is None:
+            self.get_logger().warn("tf2_msgs is not importable: no poses on /tf (build vendor/tf2_msgs: "
+                                   "./setup.sh)")
+        else:
+            self._tf_pub = self.create_publisher(TFMessage, "/tf", TF_QOS)
+            self._tf_template = TfTemplate(self.frames.frames)
+            self._tf_values = self.frames.transforms(np.r_[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                                                     np.zeros(len(self.runner.joint_names)))
+            self.tf_published = 0
+            # the standing pose (home keyframe) once, so a viewer already connected sees the robot
+            home = self.model.key_qpos[0] if self.model.nkey else None
+            if home is not None:
+                self.publish_poses(home[self.runner.base_qadr], home[self.runner.qadr], self._sim_clock)
         self._pub = _StreamPublisher(self, self.runner.joint_names)
         self.robot_gait_msg = gait_to_trajectory(self.initial_gait)
         self._gait_pub.publish(self.robot_gait_msg)
@@ -452,7 +578,16 @@ class SimNode(Node):
             f"ready: {self.resolve_topic_name('execute_gait')} | initial gait {p('initial_gait')!r}: "
             f"{g.n_cycles} cycles x {g.cycle_period:.3f} s, {len(g.times)} points, "
             f"{len(g.joint_names)} joints | noise x{self._noise_scale:g}, seed {self._seed_base}, "
-            f"publish {p('publish_rate'):g} Hz, real-time factor {p('real_time_factor'):g}")
+            f"publish {p('publish_rate'):g} Hz, /tf {p('tf_rate'):g} Hz"
+            f"{' (frames ' + repr(p('frame_prefix')) + '*)' if p('frame_prefix') else ''}, "
+            f"real-time factor {p('real_time_factor'):g}")
+
+    def publish_poses(self, base_qpos, joint_q, stamp_s: float) -> None:
+        """Publish every link's transform on /tf for one state (``base_qpos``: the free joint's
+        7 qpos; ``joint_q``: joint angles in the runner's order), stamped ``stamp_s`` [s sim]."""
+        values = self.frames.transforms(base_qpos, joint_q, out=self._tf_values)
+        self._tf_pub.publish(self._tf_template.fill(values, stamp_s))
+        self.tf_published += 1
 
     # ---------------------------------------------------------------- parameters
     def _declare_parameters(self) -> None:
@@ -483,6 +618,17 @@ class SimNode(Node):
             description="Hz of simulated time for joint_states only; 0 = publish_rate (foot_pressure "
                         "keeps publish_rate)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
+        self.declare_parameter("tf_rate", DEFAULT_TF_RATE_HZ, ParameterDescriptor(
+            description="Hz of SIMULATED time for the robot's poses on /tf (tf2_msgs/TFMessage, every "
+                        f"link; every k-th control sample, k = round({CONTROL_RATE_HZ:g} / tf_rate)); "
+                        "0 = none. Takes effect at the next trial",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
+        self.declare_parameter("frame_prefix", frame_prefix_for(self.get_namespace()), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="prefix of the robot's link (TF frame) names in robot_description and on /tf: "
+                        "by default the worker's namespace ('' in the root namespace, 'sim1/' in /sim1), "
+                        "so the robots of a pool are told apart on the one /tf",
+            additional_constraints="empty, or a relative name ending in '/'", **ro))
         self.declare_parameter("real_time_factor", 0.0, ParameterDescriptor(
             description="simulated seconds per wall second: 0 = as fast as possible, 1 = real time",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)]))
@@ -494,7 +640,7 @@ class SimNode(Node):
         return self.get_parameter(name).value
 
     def _check_initial_parameters(self) -> None:
-        names = ["model", "initial_gait", *_DYNAMIC_PARAMS,
+        names = ["model", "initial_gait", "frame_prefix", *_DYNAMIC_PARAMS,
                  *(f"cpg.{f.name}" for f in dataclasses.fields(gait_mod.CPGParams))]
         for n in names:
             why = validate_parameter(n, self._param(n))
@@ -562,7 +708,8 @@ class SimNode(Node):
         js_rate = float(self._param("joint_states_rate"))
         pub = self._pub
         pub.start_trial(goal.trial_id, stream_every(rate), stream_every(js_rate if js_rate > 0 else rate),
-                        float(self._param("real_time_factor")), self._sim_clock)
+                        float(self._param("real_time_factor")), self._sim_clock,
+                        every_tf=stream_every(float(self._param("tf_rate"))))
         # s from a run's start to its first candidate sample (the runner's schedule does not
         # depend on the noise); sample i of a run is at (i + 1) / control rate
         candidate_offset = (self.runner.schedule(candidate)[2].start + 1) / CONTROL_RATE_HZ

@@ -195,7 +195,9 @@ class Sample:
 
     qpos, qvel, torque: (25,) in ``joint_names`` order [rad, rad/s, N·m];
     pressures: (4,) [N] in order LF, LB, RF, RB; time: s since the run started (sim time), i.e.
-    (index + 1) / control_rate; index: the control sample's 0-based index within the run.
+    (index + 1) / control_rate; index: the control sample's 0-based index within the run;
+    base: (7,) the free root joint's qpos (chest position [m] and orientation w, x, y, z in the
+    world), for the poses on /tf; None where the producer has no root (older callers).
     """
 
     repetition: int
@@ -207,6 +209,7 @@ class Sample:
     torque: np.ndarray
     pressures: np.ndarray
     index: int = -1
+    base: Optional[np.ndarray] = None
 
 
 @dataclass
@@ -367,6 +370,9 @@ class TrialRunner:
         self.act = actuator_indices(m, ALL_JOINTS)
         self.qadr = qpos_indices(m, ALL_JOINTS)
         self.vadr = dof_indices(m, ALL_JOINTS)
+        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        #: qpos slice of the free root joint (position + quaternion), for Sample.base
+        self.base_qadr = slice(int(m.jnt_qposadr[free[0]]), int(m.jnt_qposadr[free[0]]) + 7) if free else slice(0, 0)
         self.padr = pressure_indices(m)
         self.limits = joint_limits(m, ALL_JOINTS)
         self.ctrl_lo = np.where(m.actuator_ctrllimited[self.act].astype(bool),
@@ -701,6 +707,8 @@ class TrialRunner:
             b_v = np.empty((n_slots, len(self.vadr)))
             b_f = np.empty((n_slots, len(act)))
             b_i = np.empty(n_slots, dtype=np.int64)
+            b_b = np.empty((n_slots, self.base_qadr.stop - self.base_qadr.start))
+            badr = self.base_qadr
             qadr, vadr = self.qadr, self.vadr
             qpos, qvel, afrc = d.qpos, d.qvel, d.actuator_force
             take = np.take
@@ -714,7 +722,7 @@ class TrialRunner:
                 while j < n and b_i[j] <= upto:
                     i_ = int(b_i[j])
                     on_sample(Sample(rep, int(phase[i_]), (i_ + 1) * dt_c, names, b_q[j], b_v[j], b_f[j],
-                                     rec[i_, padr], i_))
+                                     rec[i_, padr], i_, b_b[j]))
                     j += 1
                 cap[1] = j
         fell, fall_time, reason = False, float("nan"), ""
@@ -747,12 +755,14 @@ class TrialRunner:
             if inline:
                 on_sample(Sample(rep, int(phase[i]), (i + 1) * dt_c, self.joint_names,
                                  d.qpos[self.qadr].copy(), d.qvel[self.vadr].copy(),
-                                 d.actuator_force[act].copy(), sensordata[self.padr].copy(), i))
+                                 d.actuator_force[act].copy(), sensordata[self.padr].copy(), i,
+                                 d.qpos[self.base_qadr].copy()))
             elif buffered and (i == nxt or i == last):
                 c = cap[0]
                 take(qpos, qadr, out=b_q[c])
                 take(qvel, vadr, out=b_v[c])
                 take(afrc, act, out=b_f[c])
+                b_b[c] = qpos[badr]
                 b_i[c] = i
                 cap[0] = c + 1
                 if i == nxt:
