@@ -259,3 +259,63 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
                 pass
         _kill_group(worker)
         log.close()
+
+
+# ---- issue 10: Ctrl-C in the middle of an optimisation ----------------------------------------
+@pytest.mark.slow
+@needs_ros2
+@pytest.mark.parametrize("layout,target", [("--single-process", "group"), ("--processes", "optimizer")])
+def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, tmp_path, layout, target):
+    """SIGINT while a goal is evaluating candidates, to the graph's process group (a terminal's
+    Ctrl-C) or to the optimizer process alone (its workers keep running): the optimizer stops
+    at once (OptimizerNode.stopping), every process ends within 20 s, exit 0 (group) and the
+    run's bag is closed (it opens)."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+
+    from gait_interfaces.action import OptimizeGait
+    from gait_optimizer_node.recording import summarize
+
+    log = open(tmp_path / "graph.log", "w+")
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", layout, "--workers", "1",
+                             "--bag-dir", str(tmp_path / "bags"), "--publish-rate", "0"],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    node = rclpy.create_node("ctrl_c_test", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    feedback = threading.Event()
+    try:
+        client = ActionClient(node, OptimizeGait, "/optimize_gait")
+        assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
+        goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=30, candidates=4, repetitions=5,
+                                 seed=1, run_name="ctrl_c")
+        handle = _wait(client.send_goal_async(goal, feedback_callback=lambda _: feedback.set()), 60)
+        assert handle.accepted
+        assert feedback.wait(90), "no iteration within 90 s"
+        time.sleep(0.5)                        # in the middle of the next iteration's trials
+        t0 = time.monotonic()
+        if target == "group":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            optimizer = [p for launcher in _children(proc.pid) for p in _children(launcher)
+                         if "bag_dir:=" in _cmdline(p)]
+            assert len(optimizer) == 1
+            os.kill(optimizer[0], signal.SIGINT)
+        code = proc.wait(timeout=30)
+        took = time.monotonic() - t0
+        text = pathlib.Path(log.name).read_text()
+        print(f"\n{layout} {target}: Ctrl-C mid-goal -> exit {code} after {took:.1f} s")
+        # the optimizer alone: the launcher then stops the graph and exits 1 (a child died early)
+        assert code == (0 if target == "group" else 1) and took < 20, text[-3000:]
+        assert "Traceback" not in text, text[-3000:]
+        bag = tmp_path / "bags" / "ctrl_c"
+        assert (bag / "metadata.yaml").exists(), sorted(p.name for p in bag.iterdir())
+        topics = {t.name: t.count for t in summarize(bag, recover_killed=False).topics}
+        assert topics.get("/stability_verdict", 0) > 0 and topics.get("/optimization_progress", 0) >= 1, topics
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        _kill_group(proc)
+        log.close()
