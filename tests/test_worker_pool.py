@@ -202,8 +202,10 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
 @needs_ros2
 def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, tmp_path):
     """No worker when the goal arrives: the optimizer (``sim_namespaces`` default: every
-    namespace) waits; a worker started then, in ``/lab7`` (listed nowhere but in the monitor's
-    and recorder's namespaces), is discovered and runs the whole optimisation."""
+    namespace) waits. Then the README's multi-host recipe: a worker in ``/lab7`` and a stability
+    monitor of its own for it (the graph's monitor judges the root namespace only), as another
+    host would start them. The optimizer discovers the worker and runs the whole optimisation
+    on it (the recorder is told to record /lab7's series too, to count them)."""
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.parameter import Parameter
@@ -219,12 +221,12 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
     ctx = {"context": ros_context}
     watched = [Parameter("sim_namespaces", value=["/lab7"])]
     recorder = RunRecorder(parameter_overrides=watched, **ctx)
-    nodes = [PreprocessorNode(**ctx), StabilityMonitor(parameter_overrides=watched, **ctx), recorder,
+    nodes = [PreprocessorNode(**ctx), StabilityMonitor(**ctx), recorder,
              OptimizerNode(recorder=recorder, parameter_overrides=[
                  Parameter("bag_dir", value=str(tmp_path / "bags")), Parameter("worker_wait_s", value=90.0)], **ctx)]
     client_node = rclpy.create_node("late_worker_test", context=ros_context)
     runner = GraphExecutors(nodes + [client_node]).start()
-    worker = None
+    worker = monitor = None
     log = open(tmp_path / "worker.log", "w+")
     try:
         client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
@@ -239,6 +241,9 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         worker = subprocess.Popen([ROS2, "run", "gait_sim_node", "sim", "--ros-args", "-r", "__ns:=/lab7",
                                    "-p", "publish_rate:=0.0"], stdout=log, stderr=subprocess.STDOUT,
                                   start_new_session=True)
+        monitor = subprocess.Popen([ROS2, "run", "stability_monitor_node", "monitor", "--ros-args",
+                                    "-r", "__node:=stability_monitor_lab7", "-p", "sim_namespaces:=[/lab7]"],
+                                   stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         wrapped = _wait(handle.get_result_async(), 150)
         assert wrapped.status == 4, wrapped.result.message
         res = wrapped.result
@@ -248,16 +253,21 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         assert topics.get("/lab7/foot_pressure_series", 0) >= 5 * res.evaluations, topics
         verdicts = _trial_verdicts(res.bag_path, pathlib.Path(res.bag_path).name)
         assert sum(-1 in reps for reps in verdicts.values()) == res.evaluations
+        # every run judged from its series, the first trial's first run too (worker_pool.JOIN_SETTLE_S)
+        assert all(sorted(reps) == [-1, 0, 1, 2, 3, 4] for reps in verdicts.values()), verdicts
         assert runner.alive() and not runner.errors, runner.errors
     finally:
         runner.shutdown()
-        if worker is not None and worker.poll() is None:
-            worker.send_signal(signal.SIGINT)
-            try:
-                worker.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                pass
-        _kill_group(worker)
+        for p in (worker, monitor):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in (worker, monitor):
+            if p is not None:
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    pass
+            _kill_group(p)
         log.close()
 
 

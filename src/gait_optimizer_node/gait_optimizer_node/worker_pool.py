@@ -15,7 +15,8 @@ too: a listed worker that is not up yet joins when it appears, one that is gone 
 
 A worker is used only while a stability monitor judges it: something other than this node's own
 run recorder must subscribe to ``<ns>/foot_pressure_series`` (the trial's verdict comes from
-``/stability_verdict``; without a monitor for its namespace no verdict would ever arrive).
+``/stability_verdict``; without a monitor for its namespace no verdict would ever arrive), for
+``JOIN_SETTLE_S`` already (the series is volatile: the publisher must have matched the monitor).
 
 Re-dispatch (:func:`run_trials`): a trial whose worker is lost goes back to the queue with a new
 trial id (``<id>-r1``, ``-r2``, ...; same gait, same noise seed) and runs on another worker. Lost
@@ -56,6 +57,10 @@ RECENT_RUNS = 50
 MAX_ATTEMPTS = 4
 #: An unjudged worker (no monitor subscribes to its series) is reported after this long (s).
 UNJUDGED_WARN_S = 5.0
+#: s a worker must have been judged before its first trial: the graph shows a monitor's new
+#: subscription before the worker's publisher has matched it, and the series is volatile (a
+#: worker and its monitor started together lost the first run's series without this).
+JOIN_SETTLE_S = 1.0
 
 
 def parse_namespaces(values) -> tuple:
@@ -130,6 +135,7 @@ class Worker:
         self.client = client
         self.present = False          # seen by the last discovery
         self.judged = False           # a monitor subscribes to its series
+        self.judged_since = None      # monotonic time since when
         self.first_unjudged = None    # monotonic time it was first seen unjudged
         self.warned_unjudged = False
         self.lost_reason = ""         # non-empty: not used (see the module doc)
@@ -138,7 +144,8 @@ class Worker:
 
     @property
     def usable(self) -> bool:
-        return self.present and self.judged and not self.lost_reason
+        return (self.present and self.judged and not self.lost_reason
+                and time.monotonic() - self.judged_since >= JOIN_SETTLE_S)
 
 
 class WorkerPool:
@@ -201,6 +208,9 @@ class WorkerPool:
                 else:
                     w.first_unjudged, w.warned_unjudged = None, False
                 w.judged = judged
+                w.judged_since = (w.judged_since or now) if judged else None
+            else:
+                w.judged, w.judged_since = False, None
 
     def _judged(self, ns: str) -> bool:
         try:
