@@ -97,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "/foot_pressure_series (one message per run) whatever the rate")
     p.add_argument("--joint-states-rate", type=float, default=25.0,
                    help="Hz (sim time) of the workers' /joint_states; 0 = --publish-rate")
+    p.add_argument("--external-workers", nargs="*", default=[], metavar="NS",
+                   help="namespaces or patterns ('/sim2', '/lab*', '*') of sim workers started outside the "
+                        "graph (e.g. on another host) that the optimizer uses too, as it discovers them; each "
+                        "needs a stability monitor that judges it (README: Worker pool)")
     p.add_argument("--bag-format", default=None, choices=("mcap", "sqlite3"),
                    help="storage of the recorder's bags (its bag_format parameter); default: the "
                         "recorder's, mcap, or --ros-args -p bag_format:=...")
@@ -148,8 +152,9 @@ def node_specs(args) -> list:
     if getattr(args, "bag_format", None):
         recorder["bag_format"] = str(args.bag_format)
     specs.append(NodeSpec("run_recorder", "gait_optimizer_node", None, "", recorder, host="gait_optimizer"))
+    external = [ns for ns in getattr(args, "external_workers", None) or [] if ns not in namespaces]
     specs.append(NodeSpec("gait_optimizer", "gait_optimizer_node", "optimizer", "", {
-        "sim_namespaces": list(namespaces), "bag_dir": str(args.bag_dir)}))
+        "sim_namespaces": list(namespaces) + external, "bag_dir": str(args.bag_dir)}))
     return specs
 
 
