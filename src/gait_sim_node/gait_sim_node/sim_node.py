@@ -44,6 +44,14 @@ Interface
     The runner calls the node back only on the samples a stream can publish (``sample_every`` =
     gcd of the two decimations) and checks for falls in 25-sample blocks before it does, so the
     streams leave in bursts of one block (0.25 s simulated) and never carry a sample after a fall.
+``robot_description`` (std_msgs/String, transient-local, reliable, depth 1) — published once at
+    start-up: the URDF generated from the loaded MJCF (``urdf.RobotFrames``; links = bodies,
+    named with ``frame_prefix``; the 25 joints with the MJCF's names).
+``/tf`` (tf2_msgs/TFMessage, ABSOLUTE name, reliable, volatile, keep last 100 = tf2's broadcaster
+    QoS) — while a trial runs, every k-th control sample (k from ``tf_rate``, Hz of simulated
+    time; 0 = off) and once at start-up (the standing keyframe): the transforms of every link,
+    ``world`` -> root and parent -> child, stamped with the node's simulated time. Every worker
+    of a pool publishes here; ``frame_prefix`` keeps their frames apart.
 ``/robot_gait`` (trajectory_msgs/JointTrajectory, ABSOLUTE name, transient-local, reliable,
     depth 1) — published once at start-up: the initial gait's five cycles over the 21 walking
     joints, one point per control sample, ``time_from_start`` from 0. Every worker publishes the
@@ -58,7 +66,8 @@ Parameters (see ``_declare_parameters``; read-only ones are fixed at start-up, t
 changed at run time and take effect at the next trial; bad values are rejected with a reason):
 ``model``, ``initial_gait``, ``cpg.<field>`` (one per ``gait.CPGParams`` field), ``noise``,
 ``seed``, ``publish_rate`` (per-sample streams, default 25 Hz, 0 = off), ``joint_states_rate``
-(our addition, 0 = publish_rate),
+(our addition, 0 = publish_rate), ``tf_rate`` (poses on /tf, default 5 Hz, 0 = off),
+``frame_prefix`` (read-only; default from the namespace: '' or 'sim1/'),
 ``real_time_factor``, ``repetitions_default``.
 
 Threading: the action's execute callback blocks while it simulates, so spin the node with a
@@ -144,7 +153,7 @@ ROBOT_DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIAB
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Default rate of the poses on /tf [Hz of simulated time] (see the package README for the cost).
-DEFAULT_TF_RATE_HZ = 25.0
+DEFAULT_TF_RATE_HZ = 5.0
 #: Characters of a frame prefix (ROS names: letters, digits, _ and / as separators).
 _FRAME_PREFIX_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_/")
 
@@ -382,17 +391,18 @@ class TfTemplate:
                 values[k, f] = find(struct.pack("<d", float(1000 + 7 * k + f)))
         self.n = n
         self._u8 = np.frombuffer(self.buffer, dtype=np.uint8)
-        # byte indices: (n * 7 * 8) for the values, (n * 8) for the stamps
+        # byte indices: (n * 7 * 8) for the values, (n, 8) for the stamps (one stamp broadcast)
         self._value_idx = (values[:, :, None] + np.arange(8)).reshape(-1)
-        self._stamp_idx = (stamps[:, None] + np.arange(8)).reshape(-1)
+        self._stamp_idx = stamps[:, None] + np.arange(8)
         self._stamp = np.zeros(2, dtype="<u4")
+        self._stamp_u8 = self._stamp.view(np.uint8)
 
     def fill(self, transforms: np.ndarray, stamp_s: float) -> bytes:
         """The serialized message: ``transforms`` (n, 7) [x y z qx qy qz qw] per frame, every
         header stamped ``stamp_s`` [s]."""
         ns = int(round(stamp_s * 1e9))
         self._stamp[0], self._stamp[1] = ns // 1_000_000_000, ns % 1_000_000_000
-        self._u8[self._stamp_idx] = np.tile(self._stamp.view(np.uint8), self.n)
+        self._u8[self._stamp_idx] = self._stamp_u8
         self._u8[self._value_idx] = np.ascontiguousarray(transforms, dtype="<f8").reshape(-1).view(np.uint8)
         return bytes(self.buffer)
 
