@@ -25,6 +25,12 @@ and wait ``--timeout`` s for the group to exit. Each start-up is classed:
 - ``hang``: still running after ``--timeout`` s, and not ended cleanly by a second SIGINT either
   (exit code 130 from the handlers' forced exit, or still running: the group is killed).
 
+``--cli`` does the same for the command-line tools (``CLI_TOOLS``: render, preprocess, calibrate,
+optimize, replay, bag_info, experiment, margin, each with arguments that keep it busy for a few
+seconds, outputs under a temporary folder). A tool's Ctrl-C is ``clean`` when it exits with 0 or
+130 (254 / 130 before Python started), with no traceback; ``done`` when the tool had finished
+before the signal (its exit code is its own).
+
 Prints one line per executable with the counts, and the outputs of the first non-clean runs.
 Exit code 0 when every run was clean. DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE
 =LOCALHOST) in a ROS domain of its own (``ROS_DOMAIN_ID`` if set, else 102 + pid % 100).
@@ -40,8 +46,10 @@ import random
 import re
 import shutil
 import signal
+import pathlib
 import subprocess
 import sys
+import tempfile
 import time
 
 #: name -> the ``ros2 run`` arguments of every node executable (setup.py entry_points)
@@ -51,6 +59,21 @@ EXECUTABLES = {
     "monitor": ("stability_monitor_node", "monitor"),
     "optimizer": ("gait_optimizer_node", "optimizer"),
     "graph": ("gait_optimizer_node", "graph"),
+}
+#: name -> the ``ros2 run`` package, executable and arguments of every command-line tool; ``{tmp}``
+#: is a fresh temporary folder, ``{bag}`` a bag (``--bag``, default: the newest under bags/)
+CLI_TOOLS = {
+    "render": ("gait_sim_node", "render", ["--out", "{tmp}/render", "--snapshots", "2"]),
+    "preprocess": ("mocap_preprocessor_node", "preprocess", ["-o", "{tmp}/human.csv", "--plots", "{tmp}/plots"]),
+    "calibrate": ("gait_optimizer_node", "calibrate", ["--gaits", "3", "--out", "{tmp}/cal.png"]),
+    "optimize": ("gait_optimizer_node", "optimize", ["--server-timeout", "20"]),
+    "replay": ("gait_optimizer_node", "replay", ["{bag}", "--wait", "0.5"]),
+    "bag_info": ("gait_optimizer_node", "bag_info", ["{bag}"]),
+    "experiment": ("gait_optimizer_node", "experiment", ["--restarts", "1", "--methods", "hill_climbing",
+                                                         "--max-iterations", "2", "--verify-runs", "2",
+                                                         "--workers", "2", "--out", "{tmp}/experiment"]),
+    "margin": ("gait_optimizer_node", "margin", ["--studies", "knee", "hip_pitch", "--balance", "none", "--stabilizer", "none",
+                                                 "--repetitions", "2", "--workers", "2", "--out", "{tmp}/margin"]),
 }
 #: name -> the entry point of each (``--launch`` runs it through gait_sim_node.spin.launch)
 ENTRY_POINTS = {
@@ -65,6 +88,7 @@ ENTRY_POINTS = {
 #: killed by SIGINT: sys.exit(-2)) or 130 (a shell's) when the signal came before Python started
 CLEAN_CODES = (0, 130, 254)
 OUTCOMES = ("clean", "before_main", "lost_before_main", "traceback", "bad_exit", "orphan", "hang")
+CLI_OUTCOMES = ("clean", "done", "traceback", "bad_exit", "orphan", "hang")
 
 
 def raised_before_main(output: str) -> bool:
@@ -118,7 +142,8 @@ def _kill_group(pgid: int) -> None:
 
 
 def interrupt_once(name: str, delay_s: float, *, timeout_s: float = 10.0, env: "dict | None" = None,
-                   extra_args=(), sig: int = signal.SIGINT, via_launch: bool = False) -> Outcome:
+                   extra_args=(), sig: int = signal.SIGINT, via_launch: bool = False,
+                   command: "list | None" = None) -> Outcome:
     """Start ``ros2 run <EXECUTABLES[name]>`` in a new process group, signal the group after
     ``delay_s`` and class how it ended (see the module doc). Never leaves a process behind.
     ``via_launch``: run the entry point through ``gait_sim_node.spin.launch`` in a plain
@@ -126,7 +151,9 @@ def interrupt_once(name: str, delay_s: float, *, timeout_s: float = 10.0, env: "
     ros2 = shutil.which("ros2")
     if ros2 is None:
         raise RuntimeError("no ros2 on PATH: . ./env.sh")
-    if via_launch:
+    if command is not None:
+        cmd = [ros2, "run", *command]
+    elif via_launch:
         code = ("import sys; from gait_sim_node.spin import launch; "
                 f"sys.argv[0] = {EXECUTABLES[name][1]!r}; sys.exit(launch({ENTRY_POINTS[name]!r}))")
         cmd = [sys.executable, "-c", code, *extra_args]
@@ -140,6 +167,9 @@ def interrupt_once(name: str, delay_s: float, *, timeout_s: float = 10.0, env: "
         t0 = time.monotonic()
         if proc.poll() is None:
             os.killpg(pgid, sig)
+        elif command is not None:       # a tool that finished before the signal
+            output, _ = proc.communicate()
+            return Outcome(name, delay_s, "done", proc.returncode, 0.0, output)
         try:
             output, _ = proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
@@ -163,7 +193,7 @@ def interrupt_once(name: str, delay_s: float, *, timeout_s: float = 10.0, env: "
         if _group_alive(pgid):
             kind = "orphan"
         elif "Traceback" in output:
-            kind = "before_main" if raised_before_main(output) else "traceback"
+            kind = "before_main" if command is None and raised_before_main(output) else "traceback"
         elif proc.returncode not in CLEAN_CODES:
             kind = "bad_exit"
         else:
@@ -188,7 +218,10 @@ def main(argv=None) -> int:
     p.add_argument("--min-delay", type=float, default=0.2)
     p.add_argument("--max-delay", type=float, default=4.0)
     p.add_argument("--timeout", type=float, default=10.0, help="seconds after the signal before a run is a hang")
-    p.add_argument("--exe", nargs="*", default=list(EXECUTABLES), choices=list(EXECUTABLES))
+    p.add_argument("--exe", nargs="*", default=None, choices=list(EXECUTABLES) + list(CLI_TOOLS),
+                   help="executables (default: every node executable; with --cli every tool)")
+    p.add_argument("--cli", action="store_true", help="the command-line tools (CLI_TOOLS) instead of the nodes")
+    p.add_argument("--bag", default=None, help="the bag of replay / bag_info (default: the newest under bags/)")
     p.add_argument("--show", type=int, default=2, help="outputs of the first N non-clean runs per executable")
     p.add_argument("--launch", action="store_true",
                    help="start each entry point through gait_sim_node.spin.launch (handlers before the "
@@ -199,6 +232,10 @@ def main(argv=None) -> int:
     if shutil.which("ros2") is None:
         print("stress_sigint.py: no ros2 on PATH (. ./env.sh)", file=sys.stderr)
         return 2
+    if args.exe is None:
+        args.exe = list(CLI_TOOLS) if args.cli else list(EXECUTABLES)
+    bag = args.bag or _newest_bag()
+    tmp_root = tempfile.mkdtemp(prefix="stress_sigint_")
     env = ros_env()
     print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {args.runs} start-ups per executable, SIGINT to the "
           f"process group after {args.min_delay}-{args.max_delay} s (seed {args.seed}), timeout {args.timeout} s"
@@ -210,17 +247,24 @@ def main(argv=None) -> int:
             counts = collections.Counter()
             bad, exit_times = [], []
             t0 = time.monotonic()
-            for delay in delays(f"{args.seed}:{name}", args.runs, args.min_delay, args.max_delay):
-                out = interrupt_once(name, delay, timeout_s=args.timeout, env=env, via_launch=args.launch)
+            for k, delay in enumerate(delays(f"{args.seed}:{name}", args.runs, args.min_delay, args.max_delay)):
+                command = None
+                if name in CLI_TOOLS:
+                    package, exe, extra = CLI_TOOLS[name]
+                    tmp = os.path.join(tmp_root, f"{name}{k}")
+                    command = [package, exe, *(a.format(tmp=tmp, bag=bag) for a in extra)]
+                out = interrupt_once(name, delay, timeout_s=args.timeout, env=env, via_launch=args.launch,
+                                     command=command)
                 counts[out.kind] += 1
                 if out.kind != "hang":
                     exit_times.append(out.exit_s)
                 if out.kind != "clean":
                     bad.append(out)
                     print(f"  {name}: {out.kind} after {delay:.2f} s (exit code {out.returncode})", flush=True)
-            all_clean &= counts["clean"] == args.runs
             slowest = f"{max(exit_times):.1f}" if exit_times else "-"
-            print(f"{name:13s} " + "  ".join(f"{kind} {counts[kind]:2d}" for kind in OUTCOMES)
+            kinds = CLI_OUTCOMES if name in CLI_TOOLS else OUTCOMES
+            all_clean &= counts["clean"] + counts["done"] == args.runs
+            print(f"{name:13s} " + "  ".join(f"{kind} {counts[kind]:2d}" for kind in kinds)
                   + f"   slowest exit {slowest} s   ({time.monotonic() - t0:.0f} s)", flush=True)
             for out in bad[:args.show]:
                 lines = out.output.strip().splitlines()
@@ -229,7 +273,15 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("stress_sigint.py: interrupted", file=sys.stderr)
         return 130
+    finally:
+        shutil.rmtree(tmp_root, ignore_errors=True)
     return 0 if all_clean else 1
+
+
+def _newest_bag() -> str:
+    bags = sorted((p for p in pathlib.Path(__file__).resolve().parents[1].glob("bags/*/metadata.yaml")),
+                  key=lambda p: p.stat().st_mtime)
+    return str(bags[-1].parent) if bags else "bags/none"
 
 
 if __name__ == "__main__":

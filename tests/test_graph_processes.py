@@ -97,8 +97,9 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, 
         cmdlines = [_cmdline(p) for p in nodes]
         # 2 sim workers, preprocessor, monitor, optimizer (+ its recorder): one process each
         assert len(nodes) == 5, cmdlines
-        for target in ("gait_sim_node.sim_node:main", "mocap_preprocessor_node.preprocessor_node:main",
-                       "stability_monitor_node.monitor_node:main", "gait_optimizer_node.optimizer_node:main"):
+        from gait_optimizer_node.graph import entry_point      # each child runs its executable's entry point
+        for target in (entry_point("gait_sim_node", "sim"), entry_point("mocap_preprocessor_node", "preprocessor"),
+                       entry_point("stability_monitor_node", "monitor"), entry_point("gait_optimizer_node", "optimizer")):
             assert any(target in c for c in cmdlines), (target, cmdlines)
         assert sum("__ns:=/sim0" in c for c in cmdlines) == 1 and sum("__ns:=/sim1" in c for c in cmdlines) == 1
         assert any("seed:=1003" in c for c in cmdlines), cmdlines
@@ -150,9 +151,11 @@ def test_the_graph_stops_when_the_optimizer_dies(tmp_path):
     try:
         deadline = time.monotonic() + 30
         optimizer = None
+        from gait_optimizer_node.graph import entry_point
+        target = entry_point("gait_optimizer_node", "optimizer")
         while time.monotonic() < deadline and optimizer is None:
             for launcher in _children(proc.pid):
-                optimizer = next((p for p in _children(launcher) if "optimizer_node:main" in _cmdline(p)), None)
+                optimizer = next((p for p in _children(launcher) if target in _cmdline(p)), None)
             time.sleep(0.1)
         assert optimizer is not None
         time.sleep(1.0)

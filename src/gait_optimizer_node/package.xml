@@ -13,7 +13,8 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
-  <!-- the simulator's trial runner and balance filter, the human reference, the verdict functions -->
+  <!-- the simulator's trial runner, balance filter and spin helpers, the human reference, the verdict
+       functions (the optimisers, experiment, margin, calibrate) -->
   <exec_depend>gait_sim_node</exec_depend>
   <exec_depend>mocap_preprocessor_node</exec_depend>
   <exec_depend>stability_monitor_node</exec_depend>

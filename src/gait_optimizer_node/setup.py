@@ -22,14 +22,16 @@ setup(
     description='The four gait optimisers of Wehner and Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, recording and replay.',
     license='Apache-2.0',
     entry_points={
+        # light entry modules: Ctrl-C is handled before the heavy imports (gait_sim_node.spin.launch)
         'console_scripts': [
-            'optimizer = gait_optimizer_node.optimizer_node:main',
-            'graph = gait_optimizer_node.graph:main',
-            'optimize = gait_optimizer_node.optimize_client:main',
-            'replay = gait_optimizer_node.replay:main',
-            'experiment = gait_optimizer_node.experiment:main',
-            'margin = gait_optimizer_node.margin:main',
-            'bag_info = gait_optimizer_node.bag_info:main',
+            'optimizer = gait_optimizer_node.entry_points:optimizer',
+            'graph = gait_optimizer_node.entry_points:graph',
+            'optimize = gait_optimizer_node.entry_points:optimize',
+            'replay = gait_optimizer_node.entry_points:replay',
+            'experiment = gait_optimizer_node.entry_points:experiment',
+            'margin = gait_optimizer_node.entry_points:margin',
+            'bag_info = gait_optimizer_node.entry_points:bag_info',
+            'calibrate = gait_optimizer_node.entry_points:calibrate',
         ],
     },
 )

@@ -23,9 +23,10 @@ setup(
     description='MuJoCo HOAP-2 model, central pattern generator gait, trial execution and the simulator node.',
     license='Apache-2.0',
     entry_points={
+        # light entry modules: Ctrl-C is handled before the heavy imports (spin.launch, issue 10)
         'console_scripts': [
-            'sim = gait_sim_node.sim_node:main',
-            'render = gait_sim_node.render:main',
+            'sim = gait_sim_node.entry_points:sim',
+            'render = gait_sim_node.entry_points:render',
         ],
     },
 )

@@ -15,7 +15,8 @@
   <exec_depend>gait_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- the CLI reads HOAP-2 motion files and writes CSV with gait_sim_node.gait -->
+  <!-- the CLI reads HOAP-2 motion files and writes CSV with gait_sim_node.gait; gait_sim_node.spin
+       runs the executables (entry_points, preprocessor_node) -->
   <exec_depend>gait_sim_node</exec_depend>
   <!-- PyPI-only dependencies (mujoco, dtaidistance, cma, rosbags) come from requirements.txt -->
 

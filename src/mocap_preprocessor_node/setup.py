@@ -18,9 +18,10 @@ setup(
     description='Human motion capture import (BVH, MVNX), retargeting to the HOAP-2 and the paper preprocessing; publishes /human_reference.',
     license='Apache-2.0',
     entry_points={
+        # light entry modules: Ctrl-C is handled before the heavy imports (gait_sim_node.spin.launch)
         'console_scripts': [
-            'preprocessor = mocap_preprocessor_node.preprocessor_node:main',
-            'preprocess = mocap_preprocessor_node.cli:main',
+            'preprocessor = mocap_preprocessor_node.entry_points:preprocessor',
+            'preprocess = mocap_preprocessor_node.entry_points:preprocess',
         ],
     },
 )

@@ -14,7 +14,8 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- gait_sim_node.spin: how every node executable handles signals and spins -->
+  <!-- gait_sim_node.spin: how every node executable handles signals and spins (entry_points, monitor_node).
+       Nothing uphill: the threshold calibration moved to gait_optimizer_node (`calibrate`). -->
   <exec_depend>gait_sim_node</exec_depend>
   <!-- PyPI-only dependencies (mujoco, dtaidistance, cma, rosbags) come from requirements.txt -->
 

@@ -18,9 +18,11 @@ setup(
     description='Fall detection and foot-pressure regularity verdicts for every simulated run.',
     license='Apache-2.0',
     entry_points={
+        # light entry modules: Ctrl-C is handled before the heavy imports (gait_sim_node.spin.launch)
         'console_scripts': [
-            'monitor = stability_monitor_node.monitor_node:main',
-            'calibrate = stability_monitor_node.calibrate:main',
+            'monitor = stability_monitor_node.entry_points:monitor',
+            # moved to gait_optimizer_node (issue 10); this one says so
+            'calibrate = stability_monitor_node.entry_points:calibrate',
         ],
     },
 )

@@ -34,6 +34,7 @@ on gait_sim_node); it imports rclpy only inside functions.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -271,16 +272,136 @@ def run_main(prog: str, make_nodes, args=None, *, parser: argparse.ArgumentParse
         rclpy.try_shutdown()
 
 
+def _resolve(target: str):
+    """The object named by ``"package.module:attr[.attr]"`` (a console script's entry point)."""
+    import importlib
+    module, _, name = target.partition(":")
+    obj = importlib.import_module(module)
+    for part in filter(None, name.split(".")):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _import_watched(target: str, on_stop):
+    """:func:`_resolve` ``target`` while a daemon thread polls :func:`stop_requested` (every
+    0.05 s) and calls ``on_stop(signum)`` when a signal came: an import of seconds (MuJoCo,
+    SciPy) cannot be interrupted from the main thread, and a process stopped before its
+    ``main()`` holds nothing yet (``on_stop`` ends it with ``os._exit``)."""
+    importing = [True]
+
+    def watch():
+        while importing[0]:
+            if stop_requested():
+                on_stop(stop_requested())
+            time.sleep(0.05)
+
+    threading.Thread(target=watch, name="stop-while-importing", daemon=True).start()
+    try:
+        return _resolve(target)
+    finally:
+        importing[0] = False
+
+
 def launch(target: str) -> int:
-    """Call ``"package.module:function"`` with the handlers installed before it is imported.
+    """Call ``"package.module:function"`` with the handlers installed before it is imported:
+    the entry point of every node executable (each package's ``entry_points.py``).
 
     A console script imports its entry point's module before it can call ``main()``. For the
     node executables that import takes 0.2-1.6 s (MuJoCo, SciPy), and a Ctrl-C meanwhile meets
-    Python's default handler: a KeyboardInterrupt traceback that no ``main()`` can catch. An
+    Python's default handler: a KeyboardInterrupt traceback that no ``main()`` can catch (or,
+    inside a C extension's import, a KeyboardInterrupt swallowed there: a lost Ctrl-C). An
     entry point whose module is light and calls ``launch("gait_sim_node.sim_node:main")`` has
-    the handlers in place from the first moment (``run_main`` then sees the early signal).
+    the flag-only handlers in place from its first moment: a SIGINT / SIGTERM during the import
+    ends the process at once with exit code 0 (nothing has started yet), one after it is seen
+    by ``run_main`` (a clean shutdown).
     """
-    import importlib
     install_signal_handlers()
-    module, _, name = target.partition(":")
-    return getattr(importlib.import_module(module), name)()
+    main = _import_watched(target, lambda signum: os._exit(0))
+    return main()
+
+
+def _interrupt_once(signum, _frame) -> None:
+    # the CLIs' SIGINT handler: Python's default (KeyboardInterrupt), with the duplicate of a
+    # Ctrl-C merged (see _on_signal) and a second Ctrl-C ending the process at once
+    s = SIGNALS
+    now = time.monotonic()
+    if s.count and now - s.last_s < REPEAT_WINDOW_S:
+        return
+    s.count += 1
+    s.last, s.last_s = signum, now
+    if s.count == 1:
+        s.first = signum
+        raise KeyboardInterrupt
+    try:
+        os.write(2, b"second signal: exiting now\n")
+    except OSError:
+        pass
+    os._exit(128 + signum)
+
+
+@contextlib.contextmanager
+def children_ignore_sigint():
+    """Start worker processes (``multiprocessing``'s spawn pools, subprocesses) inside this block
+    and they ignore SIGINT for life: SIGINT's disposition is SIG_IGN meanwhile, which ``exec``
+    keeps, and a Python started that way installs no KeyboardInterrupt handler. A terminal's
+    Ctrl-C reaches the whole process group; without this every worker prints a
+    KeyboardInterrupt traceback of its own (often mid-import, before any pool initializer could
+    ignore it). The tool that started them handles the Ctrl-C and ends them
+    (``Pool.terminate`` sends SIGTERM). SIGINT is also blocked in this thread meanwhile, so one
+    that comes now usually stays pending and reaches the restored handler afterwards. Only in
+    the main thread (elsewhere it does nothing)::
+
+        with children_ignore_sigint():
+            pool = multiprocessing.get_context("spawn").Pool(workers)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+
+def launch_cli(target: str, prog: str = "") -> int:
+    """Call the ``main()`` of a command-line tool (``"package.module:main"``) so that Ctrl-C at
+    any moment ends it with one line (``<prog>: interrupted``) and exit code 130, or with what
+    its ``main()`` makes of a KeyboardInterrupt; never with a traceback.
+
+    - While ``target`` is imported, the flag-only handlers (:func:`install_signal_handlers`)
+      are in place and a signal ends the process at once (exit code 128 + the signal number).
+    - While ``main()`` runs, SIGINT raises KeyboardInterrupt as Python's default handler does,
+      but once: the duplicate a terminal's Ctrl-C brings through ``ros2 run`` is merged
+      (:data:`REPEAT_WINDOW_S`), and a second Ctrl-C exits at once. SIGTERM has its default
+      action. A tool may install handlers of its own (the ``optimize`` client does).
+    - Afterwards the flag-only handlers are back: a late duplicate while the interpreter exits
+      prints nothing.
+    """
+    prog = prog or os.path.basename(sys.argv[0] or target)
+    line = f"{prog}: interrupted\n".encode()
+
+    def stop(signum):
+        try:
+            os.write(2, line)
+        except OSError:
+            pass
+        os._exit(128 + signum)
+
+    install_signal_handlers()
+    main = _import_watched(target, stop)
+    if stop_requested():
+        stop(stop_requested())
+    if threading.current_thread() is threading.main_thread():
+        SIGNALS.__init__()
+        signal.signal(signal.SIGINT, _interrupt_once)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print(line.decode().rstrip(), file=sys.stderr, flush=True)
+        return 130
+    finally:
+        install_signal_handlers()

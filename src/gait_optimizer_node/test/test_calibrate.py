@@ -1,11 +1,11 @@
-"""Misclassification curves and the calibrate CLI (stability_monitor_node.calibrate)."""
+"""Misclassification curves and the calibrate CLI (gait_optimizer_node.calibrate)."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from stability_monitor_node import calibrate as cal
+from gait_optimizer_node import calibrate as cal
 
 
 def rec(i, regs, fell, long_fell):

@@ -1,4 +1,9 @@
-"""``ros2 run stability_monitor_node calibrate``: choose g from simulated stable and unstable gaits.
+"""``ros2 run gait_optimizer_node calibrate``: choose g from simulated stable and unstable gaits.
+
+(It lived in stability_monitor_node until issue 10: it needs the optimiser's blend, Eq. 3, and
+mocap_preprocessor_node's human reference, both uphill of the monitor. It calibrates the
+monitor's threshold from this package, beside the other offline studies, ``experiment`` and
+``margin``; ``ros2 run stability_monitor_node calibrate`` now only says where it went.)
 
 Reproduces the paper's Fig. 4 for our simulator: misclassification rates of the foot-pressure
 regularity criterion as a function of the threshold g.
@@ -294,7 +299,10 @@ def run_calibration(n_gaits: int, cfg: CalibrationConfig, budget_s: float = math
                 bar.update(1)
                 bar.set_postfix(unstable=sum(r.really_unstable for r in records), refresh=False)
         else:
-            with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
+            from gait_sim_node.spin import children_ignore_sigint
+            with children_ignore_sigint():      # the workers leave a terminal's Ctrl-C to this process
+                pool = mp.get_context("spawn").Pool(workers, initializer=_init_worker)
+            with pool:
                 pending = {}
                 it = iter(enumerate(plan))
                 done = False
@@ -354,7 +362,7 @@ def summary(curves: dict, records: Sequence[GaitRecord]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="ros2 run stability_monitor_node calibrate",
+        prog="ros2 run gait_optimizer_node calibrate",
         description="Run stable and unstable gaits in MuJoCo, label them by long runs and plot the "
                     "misclassification rates of the regularity criterion against g (Fig. 4).")
     p.add_argument("--gaits", type=int, default=40, help="test gaits to measure at most (default %(default)s)")
