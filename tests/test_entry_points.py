@@ -1,0 +1,154 @@
+"""The console scripts name light entry modules, so that Ctrl-C is handled from their first
+moment (issue 10).
+
+A console script imports the module its entry point names before it calls anything. Every
+executable's entry point is a function of its package's ``entry_points.py``, which imports only
+the standard library and ``gait_sim_node.spin`` and calls ``spin.launch`` (node executables:
+flag-only handlers, then ``run_main``'s clean shutdown) or ``spin.launch_cli`` (tools: one line,
+exit code 130) with the real ``main``. Checked here from the sources (ast, no imports), and
+through ``ros2 run``: Ctrl-C inside the import window ends a node with exit code 0 and a tool
+with one line, never a traceback.
+"""
+from __future__ import annotations
+
+import ast
+import importlib.util
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROS2 = shutil.which("ros2")
+
+#: the node executables (spin.launch) and the tools (spin.launch_cli), by package
+NODES = {("gait_sim_node", "sim"), ("mocap_preprocessor_node", "preprocessor"),
+         ("stability_monitor_node", "monitor"), ("gait_optimizer_node", "optimizer"), ("gait_optimizer_node", "graph")}
+TOOLS = {("gait_sim_node", "render"), ("mocap_preprocessor_node", "preprocess"), ("gait_optimizer_node", "optimize"),
+         ("gait_optimizer_node", "replay"), ("gait_optimizer_node", "experiment"), ("gait_optimizer_node", "margin"),
+         ("gait_optimizer_node", "bag_info"), ("gait_optimizer_node", "calibrate")}
+#: what an entry module may import at module level
+LIGHT = {"__future__", "sys", "os", "gait_sim_node"}
+
+
+def console_scripts(package: str) -> dict:
+    """executable -> "module:function" from the package's setup.py (ast)."""
+    tree = ast.parse((ROOT / "src" / package / "setup.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == "console_scripts":
+                    return {e.value.split("=")[0].strip(): e.value.split("=", 1)[1].strip() for e in value.elts}
+    return {}
+
+
+def _module_path(module: str) -> pathlib.Path:
+    package = module.split(".")[0]
+    return ROOT / "src" / package / (module.replace(".", "/") + ".py")
+
+
+def _launched(fn: ast.FunctionDef):
+    """(launcher name, target string) of ``return launch("...")`` / ``launch_cli("...", ...)``."""
+    for node in ast.walk(fn):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("launch", "launch_cli"):
+            return node.func.id, node.args[0].value
+    return None, None
+
+
+@pytest.mark.parametrize("package, exe", sorted(NODES | TOOLS))
+def test_each_executable_enters_through_a_light_module(package, exe):
+    target = console_scripts(package).get(exe)
+    assert target, f"{package} has no console script {exe!r}"
+    module, _, func = target.partition(":")
+    assert module == f"{package}.entry_points", target
+    tree = ast.parse(_module_path(module).read_text())
+    for node in tree.body:                      # module level: nothing heavy
+        if isinstance(node, ast.Import):
+            assert all(a.name.split(".")[0] in LIGHT for a in node.names), ast.dump(node)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.module.split(".")[0] in LIGHT, node.module
+            if node.module.startswith("gait_sim_node"):
+                assert node.module == "gait_sim_node.spin", node.module
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == func)
+    launcher, real = _launched(fn)
+    assert launcher == ("launch" if (package, exe) in NODES else "launch_cli"), (target, launcher)
+    real_module, _, real_func = real.partition(":")
+    real_tree = ast.parse(_module_path(real_module).read_text())
+    assert any(isinstance(n, ast.FunctionDef) and n.name == real_func for n in real_tree.body), real
+
+
+def test_spin_imports_nothing_heavy_at_module_level():
+    tree = ast.parse((ROOT / "src/gait_sim_node/gait_sim_node/spin.py").read_text())
+    names = {a.name.split(".")[0] for n in tree.body if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module.split(".")[0] for n in tree.body if isinstance(n, ast.ImportFrom)}
+    assert names <= {"__future__", "argparse", "contextlib", "os", "signal", "sys", "threading", "time"}, names
+
+
+def _stress():
+    path = ROOT / "benchmarks" / "stress_sigint.py"
+    spec = importlib.util.spec_from_file_location("stress_sigint", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _env():
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_DOMAIN_ID", "171")
+    return env
+
+
+ros2_only = pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
+
+
+@pytest.mark.slow
+@ros2_only
+@pytest.mark.parametrize("name", ["sim", "preprocessor"])
+def test_ctrl_c_while_the_node_module_imports_is_clean_through_ros2_run(name):
+    # 0.3-1.2 s after `ros2 run`: the console script is importing MuJoCo / SciPy / rclpy (before
+    # issue 10's entry modules: a KeyboardInterrupt traceback, or a Ctrl-C lost inside an import)
+    stress = _stress()
+    bad = []
+    for delay in (0.3, 0.55, 0.8, 1.2):
+        out = stress.interrupt_once(name, delay, timeout_s=10.0, env=_env())
+        if out.kind != "clean":
+            bad.append(f"{delay} s: {out.kind} (exit code {out.returncode})\n{out.output[-2000:]}")
+    assert not bad, "\n\n".join(bad)
+
+
+@pytest.mark.slow
+@ros2_only
+def test_ctrl_c_in_a_tool_with_worker_processes_is_one_line(tmp_path):
+    # calibrate with 2 spawn workers: the workers ignore the group's SIGINT
+    # (spin.children_ignore_sigint), the tool prints one line and exits 130
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "calibrate", "--gaits", "3", "--workers", "2",
+                             "--no-progress", "--out", str(tmp_path / "cal.png")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=_env(),
+                            start_new_session=True)
+    try:
+        try:
+            proc.wait(timeout=4.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert proc.returncode == 130, out
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    assert out.strip().splitlines() == ["calibrate: interrupted"], out
+
+
+@ros2_only
+def test_the_moved_calibrate_says_where_it_went():
+    out = subprocess.run([ROS2, "run", "stability_monitor_node", "calibrate"], capture_output=True, text=True,
+                         env=_env(), timeout=60)
+    assert out.returncode == 2 and "ros2 run gait_optimizer_node calibrate" in out.stderr, out
