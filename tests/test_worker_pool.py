@@ -120,6 +120,7 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
     node = rclpy.create_node("worker_pool_test", context=ros_context)
     series = {"/sim0": [], "/sim1": []}
     killed = threading.Event()
+    client = None
     kill_time = []
     sim1 = []
 
@@ -185,6 +186,8 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
         assert topics.get("/sim1/foot_pressure_series", 0) >= 1, topics       # recorded before the kill
     finally:
         executor.shutdown()
+        if client is not None:
+            client.destroy()           # Node.destroy_node leaves action clients (and the node) alive
         node.destroy_node()
         if proc.poll() is None:
             for launcher in _children(proc.pid):
@@ -228,8 +231,8 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
     runner = GraphExecutors(nodes + [client_node]).start()
     worker = monitor = None
     log = open(tmp_path / "worker.log", "w+")
+    client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
     try:
-        client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
         assert client.wait_for_server(timeout_sec=20.0)
         # the references come from the preprocessor and (robot gait) a sim worker: the goal is
         # accepted now and waits for both
@@ -256,7 +259,10 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         # every run judged from its series, the first trial's first run too (worker_pool.JOIN_SETTLE_S)
         assert all(sorted(reps) == [-1, 0, 1, 2, 3, 4] for reps in verdicts.values()), verdicts
         assert runner.alive() and not runner.errors, runner.errors
+        # destroyed nodes leave the graph (OptimizerNode.destroy_node destroys its action server
+        # and clients, which Node.destroy_node does not): nothing is left for the next test
     finally:
+        client.destroy()
         runner.shutdown()
         for p in (worker, monitor):
             if p is not None and p.poll() is None:
@@ -296,8 +302,8 @@ def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, t
     executor.add_node(node)
     threading.Thread(target=executor.spin, daemon=True).start()
     feedback = threading.Event()
+    client = ActionClient(node, OptimizeGait, "/optimize_gait")
     try:
-        client = ActionClient(node, OptimizeGait, "/optimize_gait")
         assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=30, candidates=4, repetitions=5,
                                  seed=1, run_name="ctrl_c")
@@ -326,6 +332,41 @@ def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, t
         assert topics.get("/stability_verdict", 0) > 0 and topics.get("/optimization_progress", 0) >= 1, topics
     finally:
         executor.shutdown()
+        client.destroy()
         node.destroy_node()
         _kill_group(proc)
         log.close()
+
+
+def test_a_destroyed_optimizer_leaves_the_graph(own_domain, ros_context):
+    """``Node.destroy_node`` leaves action servers and clients alive, and they hold the node:
+    OptimizerNode destroys its server and its pool's clients, so that nothing of it stays in the
+    ROS graph (a zombie optimizer answered the next test's graph queries)."""
+    import rclpy
+    from rclpy.context import Context
+
+    from gait_optimizer_node.optimizer_node import OptimizerNode
+    from gait_optimizer_node.recorder_node import RunRecorder
+
+    recorder = RunRecorder(context=ros_context)
+    node = OptimizerNode(recorder=recorder, context=ros_context)
+    assert node.worker_count == 0
+    node.destroy_node()
+    recorder.destroy_node()
+    other = Context()
+    rclpy.init(context=other)
+    try:
+        probe = rclpy.create_node("probe", context=other)
+        deadline = time.monotonic() + 5
+        names = []
+        while time.monotonic() < deadline:
+            names = [n for n, _ in probe.get_node_names_and_namespaces()]
+            if "probe" in names:
+                break
+            time.sleep(0.1)
+        time.sleep(1.0)
+        names = [n for n, _ in probe.get_node_names_and_namespaces()]
+        assert "gait_optimizer" not in names and "run_recorder" not in names, names
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown(context=other)

@@ -146,7 +146,12 @@ class OptimizerNode(Node):
         return self.stopping() or goal_handle.is_cancel_requested
 
     def destroy_node(self):
+        """Stop a goal in progress (``stopping``), then destroy the action server and the pool's
+        clients, which ``Node.destroy_node`` leaves alone (they hold the node's handle: the node
+        stayed in the ROS graph after it was destroyed, for as long as the process lived)."""
         self._stop.set()
+        self._server.destroy()
+        self.pool.destroy()
         return super().destroy_node()
 
     # ---- topics -------------------------------------------------------------------------

@@ -165,12 +165,14 @@ class WorkerPool:
         self._run_walls = collections.deque(maxlen=RECENT_RUNS)
         self._last_refresh = -1e9
         self._lock = threading.Lock()       # refresh: the goal's thread and worker_count callers
+        self._destroyed = False
 
     # ---- discovery ----------------------------------------------------------------------
     def refresh(self, force: bool = False) -> None:
         """Discover workers (at most every DISCOVERY_PERIOD_S unless ``force``)."""
         with self._lock:
-            self._refresh(force)
+            if not self._destroyed:
+                self._refresh(force)
 
     def _refresh(self, force: bool) -> None:
         now = time.monotonic()
@@ -218,6 +220,14 @@ class WorkerPool:
         except Exception:
             return False
         return any((s.node_name, s.node_namespace.rstrip("/") or "/") not in self.ignore for s in subs)
+
+    def destroy(self) -> None:
+        """Destroy every worker's ActionClient (the node is being destroyed)."""
+        with self._lock:
+            self._destroyed = True
+            for w in self.workers.values():
+                w.client.destroy()
+            self.workers.clear()
 
     def usable(self) -> list:
         """Workers to send trials to now, by namespace."""
