@@ -152,3 +152,25 @@ def test_the_moved_calibrate_says_where_it_went():
     out = subprocess.run([ROS2, "run", "stability_monitor_node", "calibrate"], capture_output=True, text=True,
                          env=_env(), timeout=60)
     assert out.returncode == 2 and "ros2 run gait_optimizer_node calibrate" in out.stderr, out
+
+
+def test_an_exception_caused_by_a_ctrl_c_counts_as_the_ctrl_c():
+    from gait_sim_node.spin import interrupted_by
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:      # what a C extension's module init makes of it
+            raise ImportError("initialization failed") from ki
+    except ImportError as exc:
+        assert interrupted_by(exc)
+    assert not interrupted_by(ValueError("x")) and interrupted_by(KeyboardInterrupt())
+
+
+def test_the_headless_entry_points_keep_a_chosen_gl_backend(monkeypatch):
+    from gait_sim_node.spin import headless_mujoco
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    headless_mujoco()
+    assert os.environ["MUJOCO_GL"] == "egl"
+    monkeypatch.delenv("MUJOCO_GL")
+    headless_mujoco()
+    assert os.environ["MUJOCO_GL"] == "disable"

@@ -14,4 +14,4 @@ def sim() -> int:
 
 def render() -> int:
     """``ros2 run gait_sim_node render``: :func:`gait_sim_node.render.main`."""
-    return launch_cli("gait_sim_node.render:main", "render")
+    return launch_cli("gait_sim_node.render:main", "render", headless=False)   # it picks its own MUJOCO_GL

@@ -28,6 +28,13 @@ the context, then shuts the executors and nodes down in order. A signal that arr
 executors exist (during ``rclpy.init`` or node construction) is seen right after, and the
 nodes are destroyed without being spun.
 
+Entry points. A console script imports its entry point's module before it calls anything, so
+every executable's ``console_scripts`` entry names a light function of its package's
+``entry_points.py`` that calls :func:`launch` (node executables) or :func:`launch_cli`
+(command-line tools) with the real ``main``: the handlers exist before MuJoCo, SciPy or rclpy
+are imported. What remains is the console script's own start (interpreter, ``site``,
+``importlib.metadata``, about 0.1-0.2 s), where Python's default handler still applies.
+
 This module is in the lowest package so that every node package can use it (they all depend
 on gait_sim_node); it imports rclpy only inside functions.
 """
@@ -302,7 +309,7 @@ def _import_watched(target: str, on_stop):
         importing[0] = False
 
 
-def launch(target: str) -> int:
+def launch(target: str, headless: bool = True) -> int:
     """Call ``"package.module:function"`` with the handlers installed before it is imported:
     the entry point of every node executable (each package's ``entry_points.py``).
 
@@ -313,9 +320,11 @@ def launch(target: str) -> int:
     entry point whose module is light and calls ``launch("gait_sim_node.sim_node:main")`` has
     the flag-only handlers in place from its first moment: a SIGINT / SIGTERM during the import
     ends the process at once with exit code 0 (nothing has started yet), one after it is seen
-    by ``run_main`` (a clean shutdown).
+    by ``run_main`` (a clean shutdown). ``headless``: :func:`headless_mujoco` first.
     """
     install_signal_handlers()
+    if headless:
+        headless_mujoco()
     main = _import_watched(target, lambda signum: os._exit(0))
     return main()
 
@@ -366,7 +375,7 @@ def children_ignore_sigint():
         signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def launch_cli(target: str, prog: str = "") -> int:
+def launch_cli(target: str, prog: str = "", headless: bool = True) -> int:
     """Call the ``main()`` of a command-line tool (``"package.module:main"``) so that Ctrl-C at
     any moment ends it with one line (``<prog>: interrupted``) and exit code 130, or with what
     its ``main()`` makes of a KeyboardInterrupt; never with a traceback.
@@ -379,6 +388,8 @@ def launch_cli(target: str, prog: str = "") -> int:
       action. A tool may install handlers of its own (the ``optimize`` client does).
     - Afterwards the flag-only handlers are back: a late duplicate while the interpreter exits
       prints nothing.
+
+    ``headless``: :func:`headless_mujoco` first (False for a tool that renders).
     """
     prog = prog or os.path.basename(sys.argv[0] or target)
     line = f"{prog}: interrupted\n".encode()
@@ -391,6 +402,8 @@ def launch_cli(target: str, prog: str = "") -> int:
         os._exit(128 + signum)
 
     install_signal_handlers()
+    if headless:
+        headless_mujoco()
     main = _import_watched(target, stop)
     if stop_requested():
         stop(stop_requested())
@@ -400,8 +413,33 @@ def launch_cli(target: str, prog: str = "") -> int:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         return main()
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not interrupted_by(exc):
+            raise
         print(line.decode().rstrip(), file=sys.stderr, flush=True)
         return 130
     finally:
         install_signal_handlers()
+
+
+def interrupted_by(exc: BaseException) -> bool:
+    """Is ``exc`` a KeyboardInterrupt, or an exception a KeyboardInterrupt caused? A C
+    extension's module initialisation turns one into ``ImportError: initialization failed``
+    (``import mujoco`` inside a tool's ``main()``, Ctrl-C meanwhile)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def headless_mujoco() -> None:
+    """``MUJOCO_GL=disable`` unless the environment chose a backend: for the executables that
+    simulate but never render (all but ``render``). Otherwise ``import mujoco`` loads its GLFW
+    context, whose ``glfw`` package starts a second Python (``python -c``, a library version
+    check) at every import: 0.1-0.3 s more start-up, and a Ctrl-C meanwhile made that child
+    print a traceback of its own (``BrokenPipeError``, ``init_import_site``). The environment
+    is inherited: worker processes and the graph's node processes simulate headless too."""
+    os.environ.setdefault("MUJOCO_GL", "disable")
