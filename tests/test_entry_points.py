@@ -19,6 +19,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -107,19 +108,51 @@ def _env():
 ros2_only = pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
 
 
+def _handles_sigterm(pid: int) -> bool:
+    """Has the process installed spin's handlers? Python's own start-up catches SIGINT only;
+    ``spin.install_signal_handlers`` catches SIGTERM too (SigCgt in /proc/<pid>/status)."""
+    try:
+        status = pathlib.Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = int(next(l for l in status.splitlines() if l.startswith("SigCgt:")).split()[1], 16)
+    return bool(caught & (1 << (signal.SIGTERM - 1)))
+
+
 @pytest.mark.slow
 @ros2_only
-@pytest.mark.parametrize("name", ["sim", "preprocessor"])
-def test_ctrl_c_while_the_node_module_imports_is_clean_through_ros2_run(name):
-    # 0.3-1.2 s after `ros2 run`: the console script is importing MuJoCo / SciPy / rclpy (before
-    # issue 10's entry modules: a KeyboardInterrupt traceback, or a Ctrl-C lost inside an import)
-    stress = _stress()
-    bad = []
-    for delay in (0.3, 0.55, 0.8, 1.2):
-        out = stress.interrupt_once(name, delay, timeout_s=10.0, env=_env())
-        if out.kind != "clean":
-            bad.append(f"{delay} s: {out.kind} (exit code {out.returncode})\n{out.output[-2000:]}")
-    assert not bad, "\n\n".join(bad)
+@pytest.mark.skipif(not pathlib.Path("/proc/self/status").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize("name, extra_s", [("sim", 0.0), ("sim", 0.2), ("preprocessor", 0.0), ("optimizer", 0.1)])
+def test_ctrl_c_while_the_node_module_imports_is_clean_through_ros2_run(name, extra_s):
+    # Ctrl-C once the light entry module has installed the handlers, while the console script
+    # imports MuJoCo / SciPy / rclpy and the node module (before issue 10's entry modules: a
+    # KeyboardInterrupt traceback, or a Ctrl-C lost inside a C extension's import). The
+    # console script's own start (interpreter, site, importlib.metadata) comes before any of
+    # our code and is not covered here.
+    package, exe = _stress().EXECUTABLES[name]
+    proc = subprocess.Popen([ROS2, "run", package, exe], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=_env(), start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30
+        child = None
+        while time.monotonic() < deadline:
+            kids = pathlib.Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+            child = int(kids[0]) if kids else None
+            if child and _handles_sigterm(child):
+                break
+            time.sleep(0.005)
+        else:
+            pytest.fail("the node never installed its signal handlers")
+        time.sleep(extra_s)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+    assert proc.returncode == 0 and "Traceback" not in out, out[-3000:]
 
 
 @pytest.mark.slow
