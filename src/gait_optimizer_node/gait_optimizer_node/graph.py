@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "/foot_pressure_series (one message per run) whatever the rate")
     p.add_argument("--joint-states-rate", type=float, default=25.0,
                    help="Hz (sim time) of the workers' /joint_states; 0 = --publish-rate")
+    p.add_argument("--tf-rate", type=float, default=5.0,
+                   help="Hz (sim time) of the workers' link poses on /tf (with the latched "
+                        "<ns>/robot_description: what RViz2 / Foxglove draw); 0 = off")
     p.add_argument("--external-workers", nargs="*", default=[], metavar="NS",
                    help="namespaces or patterns ('/sim2', '/lab*', '*') of sim workers started outside the "
                         "graph (e.g. on another host) that the optimizer uses too, as it discovers them; each "
@@ -141,6 +144,7 @@ def node_specs(args) -> list:
             "real_time_factor": float(args.real_time_factor),
             "publish_rate": float(args.publish_rate),
             "joint_states_rate": float(args.joint_states_rate),
+            "tf_rate": float(args.tf_rate),
         }))
     # [""] = no file (the built-in reference): an empty list would be typed BYTE_ARRAY by rclpy.
     specs.append(NodeSpec("mocap_preprocessor", "mocap_preprocessor_node", "preprocessor", "", {
