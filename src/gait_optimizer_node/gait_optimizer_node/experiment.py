@@ -151,6 +151,7 @@ def run_experiment(args) -> pathlib.Path:
                              **{f"verified_alpha_{g}": (a if v.stable else 0.0)
                                 for g, a in zip(problem.group_names, v.alpha)}})
                 histories[(method, r)] = res.history
+                write_rows(out, rows)
                 bar.set_postfix(method=method, similarity=f"{res.similarity:.3f}")
                 bar.update(1)
     bar.close()
@@ -168,14 +169,24 @@ def _nanmean_pct(values) -> str:
     return f"{np.nanmean(v):+.2f} %" if np.any(np.isfinite(v)) else "—"
 
 
+def write_rows(out: pathlib.Path, rows: list) -> pathlib.Path:
+    """``out/results.csv``, one row per finished restart. Written after every restart, so an
+    experiment stopped part-way (Ctrl-C, a lost machine) keeps the restarts it finished."""
+    path = out / "results.csv"
+    tmp = path.with_suffix(".csv.part")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
+    return path
+
+
 def _write_outputs(out, rows, histories, problem, args, plot_alpha_history):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    with open(out / "results.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(out, rows)
     by = {m: [r for r in rows if r["method"] == m] for m in args.methods}
     sims = {m: [r["similarity"] for r in rs] for m, rs in by.items()}
     lines = [f"| method | restarts | mean similarity | 95 % CI | mean evaluations | final gait stable ({args.verify_runs} fresh runs) | lateral swing change "
