@@ -202,6 +202,16 @@ class NodeThreads:
         return all(t.is_alive() for t in self.threads)
 
     def shutdown(self, timeout_s: float = 5.0) -> None:
+        # Once the context is shut down (spin_nodes does that first) each spin ends by itself
+        # after its current callback: wait for that first (``timeout_s`` in all). rclpy's
+        # Executor.shutdown() destroys the executor's guard condition without waiting for a
+        # spin still running in another thread (Jazzy skips that wait), whose next handler then
+        # fails on it: "InvalidHandle: cannot use Destroyable because destruction was requested"
+        # (seen on a Ctrl-C of `graph`, exit code 1).
+        deadline = time.monotonic() + timeout_s
+        for node, t in zip(self.nodes, self.threads):
+            if not node.context.ok():
+                t.join(timeout=max(0.0, deadline - time.monotonic()))
         for ex in self.executors:
             ex.shutdown(timeout_sec=timeout_s)
         for t in self.threads:
