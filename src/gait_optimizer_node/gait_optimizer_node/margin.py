@@ -192,6 +192,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
     p.add_argument("--cycles", type=int, default=5)
     p.add_argument("--out", default="out/margin", help="output folder")
+    p.add_argument("--sweep", default="", metavar="GROUP",
+                   help="instead of the bisection: judge GROUP at each of --values, the other groups at --at "
+                        "(or 0), on --verify-runs runs each; writes sweep.csv / sweep.md")
+    p.add_argument("--at", nargs="*", default=[], metavar="GROUP=ALPHA",
+                   help="the fixed point of --sweep, e.g. hip_pitch=1 knee=0.7 ankle_pitch=0.8")
+    p.add_argument("--values", nargs="*", type=float, default=[0.0, 0.2, 0.4, 0.6, 0.8, 1.0],
+                   help="the alphas --sweep judges")
+    p.add_argument("--verify-runs", type=int, default=20, help="noisy runs per --sweep point (default 20)")
     return p
 
 
@@ -288,9 +296,86 @@ def _write(out: pathlib.Path, rows: list[dict]) -> None:
     plt.close(fig)
 
 
+def parse_base(items) -> dict[str, float]:
+    """``["hip_pitch=1", "knee=0.7"]`` -> {group: alpha}; names must be groups, values in [0, 1]."""
+    base = {}
+    for item in items or []:
+        name, sep, value = str(item).partition("=")
+        if not sep or name not in GROUP_NAMES:
+            raise SystemExit(f"margin: --at takes GROUP=ALPHA with GROUP one of {', '.join(GROUP_NAMES)}; "
+                             f"got {item!r}")
+        try:
+            alpha = float(value)
+        except ValueError:
+            alpha = math.nan
+        if not 0.0 <= alpha <= 1.0:
+            raise SystemExit(f"margin: --at {name}: alpha must be in [0, 1], got {value!r}")
+        base[name] = alpha
+    return base
+
+
+def run_sweep(args) -> list[dict]:
+    """Stability, regularity, lateral swing and similarity along one group's alpha at a fixed point.
+
+    Where the bisection asks "how far", the sweep asks "what does this group do to the swing here":
+    ``--sweep hip_yaw --at hip_pitch=1 knee=0.7 ankle_pitch=0.8`` judges hip yaw alpha =
+    ``--values`` on ``--verify-runs`` fresh noisy runs each (the final-gait verification's count),
+    every other group at ``--at`` or 0. Writes ``sweep.csv`` and ``sweep.md`` to ``--out``.
+    One balance mode and one stabilizer (the first given)."""
+    from gait_optimizer_node.experiment import load_problem
+    from gait_optimizer_node.local_eval import LocalEvaluator
+    _check_args(args)
+    if args.sweep not in GROUP_NAMES:
+        raise SystemExit(f"margin: --sweep takes one group of {', '.join(GROUP_NAMES)}, got {args.sweep!r}")
+    base = parse_base(args.at)
+    values = list(args.values)
+    if not values or any(not 0.0 <= v <= 1.0 for v in values):
+        raise SystemExit("margin: --values must be alphas in [0, 1]")
+    if args.verify_runs < 1:
+        raise SystemExit("margin: --verify-runs must be >= 1")
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    balance, stabilizer = args.balance[0], args.stabilizer[0]
+    problem, gait = load_problem(args.reference, args.cycles, balance)
+    rows = []
+    with LocalEvaluator(problem, gait, repetitions=args.verify_runs, threshold=args.threshold,
+                        workers=args.workers, noise_scale=float(args.noise[0]), seed=args.seed,
+                        stabilizer=stabilizer) as evaluator:
+        alphas = [study_alpha((args.sweep,), v, base) for v in values]
+        # one call: the points run in parallel on the workers (one point per process)
+        print(f"margin: sweep {args.sweep} over {len(values)} alphas, {args.verify_runs} runs each", flush=True)
+        evals = evaluator.evaluate_full([np.zeros(len(GROUP_NAMES))] + alphas)
+        swing0 = float(np.nanmean(evals[0].lateral_swing))
+        for v, a, e in zip(values, alphas, evals[1:]):
+            swing = float(np.nanmean(e.lateral_swing)) if e.lateral_swing else math.nan
+            rows.append({"group": args.sweep, "alpha": v,
+                         "at": " ".join(f"{g}={x:g}" for g, x in base.items()) or "-",
+                         "balance": balance, "stabilizer": stabilizer, "runs": args.verify_runs,
+                         "stable": e.stable, "reason": e.reason, "falls": e.falls,
+                         "min_regularity": e.min_regularity, "similarity": float(problem.similarity(a)),
+                         "lateral_swing_m": swing,
+                         "lateral_swing_change_pct": 100 * (swing - swing0) / swing0 if swing0 > 0 else math.nan})
+    with open(out / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    cols = ["group", "alpha", "at", "stable", "falls", "min_regularity", "similarity", "lateral_swing_change_pct",
+            "reason"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in rows]
+    (out / "sweep.md").write_text(f"initial lateral swing {swing0:.4f} m ({args.verify_runs} runs)\n\n"
+                                  + "\n".join(lines) + "\n")
+    return rows
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if args.sweep:
+            rows = run_sweep(args)
+            print((pathlib.Path(args.out) / "sweep.md").read_text())
+            print(f"wrote {args.out}/sweep.csv, sweep.md ({len(rows)} rows)")
+            return 0
         rows = run_margin(args)
     except KeyboardInterrupt:
         print("margin: interrupted", file=sys.stderr)

@@ -56,3 +56,23 @@ def test_a_study_can_hold_other_groups_at_a_fixed_alpha():
     assert list(a) == [expect.get(g, 0.0) for g in GROUP_NAMES]
     row = margin._row("knee_ankle_pitch_at_hip_pitch_1", "com", "ankle", 1.0, Probe(alpha=0.3, stable=True), None, 3)
     assert row["groups"] == "knee+ankle_pitch, hip_pitch at 1"
+
+
+def test_sweep_judges_one_group_at_a_fixed_point(tmp_path):
+    rows = margin.run_sweep(margin.build_parser().parse_args(
+        ["--sweep", "hip_yaw", "--at", "hip_pitch=0.2", "--values", "0", "0.5", "--balance", "none",
+         "--stabilizer", "none", "--noise", "0", "--verify-runs", "1", "--workers", "1", "--out", str(tmp_path)]))
+    assert [r["alpha"] for r in rows] == [0.0, 0.5]
+    assert all(r["at"] == "hip_pitch=0.2" and r["runs"] == 1 for r in rows)
+    # hip yaw adds to the hip pitch's similarity; the point itself is the study's base
+    assert 0 < rows[0]["similarity"] < rows[1]["similarity"]
+    assert all(math.isfinite(r["lateral_swing_change_pct"]) for r in rows if r["falls"] == 0)
+    assert "hip_yaw" in (tmp_path / "sweep.md").read_text() and (tmp_path / "sweep.csv").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--sweep", "tail"], "--sweep"), (["--sweep", "knee", "--at", "knee"], "--at"),
+    (["--sweep", "knee", "--at", "hip_pitch=2"], "alpha must be in"), (["--sweep", "knee", "--values", "1.5"], "--values")])
+def test_sweep_refuses_bad_arguments_by_name(tmp_path, argv, message):
+    with pytest.raises(SystemExit, match=message):
+        margin.run_sweep(margin.build_parser().parse_args(argv + ["--out", str(tmp_path)]))
