@@ -48,11 +48,11 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
 from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
+from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS
 from gait_optimizer_node import worker_pool
 from gait_optimizer_node.executors import GraphExecutors
 from gait_optimizer_node.goals import GoalError, resolve_goal
@@ -62,9 +62,7 @@ from gait_optimizer_node.recorder_node import RunRecorder
 from gait_optimizer_node.references import HUMAN_TOPIC, ROBOT_TOPIC, ReferenceState
 from gait_optimizer_node.run import OptimizationRun, end_goal
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+VERDICT_QOS = EVENT_QOS
 #: Seconds a finished goal's handle (its request and result, the optimised gait) stays in the
 #: server. rclpy's default, 900 s, kept every goal of the last 15 minutes in memory
 #: (benchmarks/soak.py); clients ask for the result when the goal is accepted, so they lose nothing.

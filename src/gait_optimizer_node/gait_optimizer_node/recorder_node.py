@@ -38,12 +38,13 @@ import time
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
+from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS, SERIES_QOS
 
 try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
     from tf2_msgs.msg import TFMessage
@@ -58,11 +59,8 @@ def _never_called(_data) -> None:   # the stream subscriptions are drained, neve
     pass
 
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-EVENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: The series as gait_sim_node publishes it (reliable: the bag holds every run's full series).
-SERIES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: SERIES_QOS (gait_sim_node.qos) is also the one gait_sim_node publishes with.
 # Best effort + deep queue: compatible with any publisher, drops nothing in a burst (or between drains).
 STREAM_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 #: s (wall) between two drains of the stream subscriptions.

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Optional, Sequence
 
-from gait_sim_node.model import ALL_JOINTS, WALKING_JOINTS
+from gait_sim_node.joints import ALL_JOINTS, WALKING_JOINTS
 
 ROBOT_TOPIC = "/robot_gait"
 HUMAN_TOPIC = "/human_reference"

@@ -29,19 +29,15 @@ def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
     ``rate`` scales time (1 = original timing, 0 = no waiting). Publishing needs no spinning,
     so this may run in any thread.
     """
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
+    from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS
     from gait_optimizer_node.recording import LATCHED_TOPIC_SUFFIXES, iter_messages, summarize
 
     if rate < 0:
         raise ValueError(f"rate must be >= 0, got {rate}")
     publishers = {}
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-    stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
     for t in summarize(path).topics:    # publishers first, then the messages one by one
         if t.count and (topics is None or t.name in topics) and t.name not in publishers:
-            qos = latched if t.name.endswith(LATCHED_TOPIC_SUFFIXES) else stream
+            qos = LATCHED_QOS if t.name.endswith(LATCHED_TOPIC_SUFFIXES) else EVENT_QOS
             publishers[t.name] = node.create_publisher(message_class(t.msgtype), t.name, qos)
     deadline = time.monotonic() + wait_for_subscribers_s
     while wait_for_subscribers_s and time.monotonic() < deadline and not should_stop():

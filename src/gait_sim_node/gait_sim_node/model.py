@@ -12,25 +12,11 @@ from typing import Iterable, Sequence
 import mujoco
 import numpy as np
 
+from .joints import ALL_JOINTS, HELD_JOINTS, WALKING_JOINTS  # noqa: F401  (re-exported; defined without mujoco)
+
 MODELS_DIR: pathlib.Path = pathlib.Path(__file__).resolve().parent / "models"
 SCENE_XML: pathlib.Path = MODELS_DIR / "scene.xml"
 ROBOT_XML: pathlib.Path = MODELS_DIR / "hoap2.xml"
-
-#: All 25 HOAP-2 joints in the Webots controller enum order (HOAP2_SPEC.md §5, index 0..24).
-ALL_JOINTS: tuple[str, ...] = (
-    "body_joint_1",
-    "lleg_joint_1", "lleg_joint_3", "lleg_joint_2", "lleg_joint_4", "lleg_joint_5", "lleg_joint_6",
-    "rleg_joint_1", "rleg_joint_3", "rleg_joint_2", "rleg_joint_4", "rleg_joint_5", "rleg_joint_6",
-    "larm_joint_1", "larm_joint_2", "larm_joint_3", "larm_joint_4", "larm_joint_5",
-    "rarm_joint_1", "rarm_joint_2", "rarm_joint_3", "rarm_joint_4", "rarm_joint_5",
-    "head_joint_2", "head_joint_1",
-)
-
-#: Joints the controller never commands (head and hands): held at their standing value.
-HELD_JOINTS: tuple[str, ...] = ("larm_joint_5", "rarm_joint_5", "head_joint_2", "head_joint_1")
-
-#: The 21 walking joints, controller enum order (= the order of the CSV motion-file columns' joints).
-WALKING_JOINTS: tuple[str, ...] = tuple(j for j in ALL_JOINTS if j not in HELD_JOINTS)
 
 #: Body names whose geoms are allowed to touch the floor while walking (feet and sole plates).
 FOOT_BODIES: tuple[str, ...] = ("l_foot", "l_sole", "r_foot", "r_sole")

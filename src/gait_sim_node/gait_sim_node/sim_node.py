@@ -93,8 +93,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -108,6 +107,7 @@ except ImportError:     # pragma: no cover - a workspace built without it: no /t
     TFMessage = None
 
 from . import gait as gait_mod
+from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_DEPTH, SERIES_QOS
 from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
@@ -123,29 +123,23 @@ MAX_REPETITIONS = 1000
 #: /foot_pressure and /joint_states: sensor data (best effort, keep last 5). The streams are for
 #: live viewers and bags only; no verdict depends on a sample arriving, and a best-effort writer
 #: never holds the simulation up for a slow reader.
-FOOT_PRESSURE_QOS = qos_profile_sensor_data
-JOINT_STATES_QOS = qos_profile_sensor_data
+FOOT_PRESSURE_QOS = SENSOR_QOS
+JOINT_STATES_QOS = SENSOR_QOS
 #: foot_pressure_series: RELIABLE, because each run's series is the only copy of the data its
 #: verdict is computed from; KEEP_LAST 100 (one message per run of ~10-20 s simulated time, so
 #: a reader may lag ~20 five-run trials behind before anything is lost; ~25 KB each). VOLATILE,
 #: not transient-local: a monitor that starts or restarts late would otherwise be handed old
 #: runs and publish verdicts again for trials already decided (the optimizer has counted them).
-SERIES_DEPTH = 100
-FOOT_PRESSURE_SERIES_QOS = QoSProfile(depth=SERIES_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                                      durability=DurabilityPolicy.VOLATILE,
-                                      history=HistoryPolicy.KEEP_LAST)
+#: (SERIES_DEPTH = 100, from gait_sim_node.qos.)
+FOOT_PRESSURE_SERIES_QOS = SERIES_QOS
 #: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
 DEFAULT_PUBLISH_RATE_HZ = 25.0
 #: /robot_gait: latched for late subscribers.
-ROBOT_GAIT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                            history=HistoryPolicy.KEEP_LAST)
+ROBOT_GAIT_QOS = LATCHED_QOS
 
 #: robot_description: latched (transient-local, reliable, depth 1), as robot_state_publisher
 #: offers it, so RViz2's RobotModel / Foxglove get it whenever they connect.
-ROBOT_DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                   durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                   history=HistoryPolicy.KEEP_LAST)
+ROBOT_DESCRIPTION_QOS = LATCHED_QOS
 #: /tf: what tf2's TransformBroadcaster offers (reliable, volatile, keep last 100). Not sensor
 #: data: tf2's TransformListener (RViz2) subscribes RELIABLE, and a best-effort writer would
 #: never match it. A reliable KEEP_LAST writer does not wait for slow readers either: it

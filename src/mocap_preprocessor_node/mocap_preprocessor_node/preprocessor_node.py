@@ -28,15 +28,13 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from gait_sim_node.qos import LATCHED_QOS
 
 from . import pipeline
 from .errors import MocapError
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
 _CHOICES = {"format": ("auto", "bvh", "mvnx"), "averaging": ("tree", "dba"),
             "shoulder_frame": ("neck", "chest")}
 

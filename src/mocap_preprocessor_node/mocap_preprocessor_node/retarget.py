@@ -48,18 +48,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gait_sim_node.joints import WALKING_JOINTS
+
 from .errors import MocapError
 from .motion import Motion
 
-#: The HOAP-2's 21 walking joints in the Webots controller enum order (HOAP2_SPEC.md §5).
-#: Only a default: the run-time list comes from the /robot_gait message.
-DEFAULT_ROBOT_JOINTS = (
-    "body_joint_1",
-    "lleg_joint_1", "lleg_joint_3", "lleg_joint_2", "lleg_joint_4", "lleg_joint_5", "lleg_joint_6",
-    "rleg_joint_1", "rleg_joint_3", "rleg_joint_2", "rleg_joint_4", "rleg_joint_5", "rleg_joint_6",
-    "larm_joint_1", "larm_joint_2", "larm_joint_3", "larm_joint_4",
-    "rarm_joint_1", "rarm_joint_2", "rarm_joint_3", "rarm_joint_4",
-)
+#: The HOAP-2's 21 walking joints in the Webots controller enum order (HOAP2_SPEC.md §5), from
+#: ``gait_sim_node.joints``. Only a default: the run-time list comes from the /robot_gait message.
+DEFAULT_ROBOT_JOINTS = WALKING_JOINTS
 
 #: Retargeting table: robot joint -> (quantity, side, hinge axis of the robot joint).
 #: The axis letter decides the mirror sign used by the symmetry step (x/z axes flip sign

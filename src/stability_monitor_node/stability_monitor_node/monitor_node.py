@@ -37,23 +37,16 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult, IntegerRange
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
+from gait_sim_node.qos import EVENT_QOS, SERIES_DEPTH, series_qos  # noqa: F401  (series_qos: this module's API)
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
 from stability_monitor_node.series import (RunSeries, TrialBook, VerdictEvent, series_from_columns,
                                            series_problem)
 
-VERDICT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
+VERDICT_QOS = EVENT_QOS
 #: Default keep-last depth of the series subscription [messages = runs].
-DEFAULT_SERIES_DEPTH = 100
-
-
-def series_qos(depth: int = DEFAULT_SERIES_DEPTH) -> QoSProfile:
-    """Reliable, volatile, keep-last ``depth`` profile of ``foot_pressure_series`` (module doc)."""
-    return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+DEFAULT_SERIES_DEPTH = SERIES_DEPTH
 
 
 def _stamp_s(stamp) -> float:
