@@ -72,8 +72,10 @@ class LocalEvaluator:
         self.history: list[Evaluation] = []
         self._workers = max(1, int(workers))
         if self._workers > 1:
-            self._pool = mp.get_context("spawn").Pool(self._workers, initializer=_init_process,
-                                                      initargs=(initial_gait, noise_scale, stabilizer))
+            from gait_sim_node.spin import children_ignore_sigint
+            with children_ignore_sigint():      # the workers leave a terminal's Ctrl-C to this process
+                self._pool = mp.get_context("spawn").Pool(self._workers, initializer=_init_process,
+                                                          initargs=(initial_gait, noise_scale, stabilizer))
             self._runner = None
         else:
             self._pool = None
@@ -107,14 +109,19 @@ class LocalEvaluator:
     def __call__(self, alphas) -> list[bool]:
         return [e.stable for e in self.evaluate_full(alphas)]
 
-    def close(self):
+    def close(self, terminate: bool = False):
+        """End the pool: wait for it, or (``terminate``, after an error or a Ctrl-C) stop its
+        workers at once instead of waiting for the runs they are in."""
         if self._pool is not None:
-            self._pool.close()
+            if terminate:
+                self._pool.terminate()
+            else:
+                self._pool.close()
             self._pool.join()
             self._pool = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(terminate=exc_type is not None)

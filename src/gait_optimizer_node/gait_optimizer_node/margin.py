@@ -226,21 +226,26 @@ def run_margin(args) -> list[dict]:
     rows = []
     bar = tqdm(total=len(jobs), desc="margin studies", unit="study", dynamic_ncols=True)
     if args.workers > 1:
-        pool = mp.get_context("spawn").Pool(args.workers, initializer=_init_worker, initargs=initargs)
+        from gait_sim_node.spin import children_ignore_sigint
+        with children_ignore_sigint():      # the workers leave a terminal's Ctrl-C to this process
+            pool = mp.get_context("spawn").Pool(args.workers, initializer=_init_worker, initargs=initargs)
         results = pool.imap(_run_study, jobs)
     else:
         pool = None
         _init_worker(*initargs)
         results = map(_run_study, jobs)
+    finished = False
     try:
         for study, balance, stabilizer, noise, ok, fail, n in results:
             rows.append(_row(study, balance, stabilizer, noise, ok, fail, n))
             bar.set_postfix(study=study, balance=balance, alpha_max=f"{ok.alpha:.2f}")
             bar.update(1)
+        finished = True
     finally:
         bar.close()
         if pool is not None:
-            pool.close()
+            # after a Ctrl-C or an error, stop the workers now (join alone waits for their studies)
+            pool.close() if finished else pool.terminate()
             pool.join()
     _write(out, rows)
     return rows
