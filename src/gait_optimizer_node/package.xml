@@ -13,6 +13,8 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
+  <!-- the recorder records /tf: the system tf2_msgs, or vendor/tf2_msgs built by setup.sh -->
+  <exec_depend>tf2_msgs</exec_depend>
   <!-- the simulator's trial runner, balance filter and spin helpers, the human reference, the verdict
        functions (the optimisers, experiment, margin, calibrate) -->
   <exec_depend>gait_sim_node</exec_depend>
