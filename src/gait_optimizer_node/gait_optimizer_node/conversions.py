@@ -1,35 +1,15 @@
-"""JointTrajectory <-> numpy arrays (rclpy message types, no node).
+"""JointTrajectory messages -> the optimisation problem.
 
-Arrays: ``times`` (T,) seconds from start, ``positions`` (T, J) radians, joints in
-``joint_names`` order.
+The JointTrajectory <-> array conversion itself lives in ``gait_sim_node.trajectories``
+(re-exported here: ``trajectory_to_arrays`` returns ``(joint_names tuple, times (T,),
+positions (T, J))`` and raises ``TrajectoryError`` on bad input).
 """
 from __future__ import annotations
 
-import numpy as np
-from builtin_interfaces.msg import Duration
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
-
-def trajectory_to_arrays(msg: JointTrajectory) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """``(joint_names, times (T,), positions (T, J))`` of a JointTrajectory."""
-    names = list(msg.joint_names)
-    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
-    positions = np.array([list(p.positions) for p in msg.points], dtype=float).reshape(len(msg.points), len(names))
-    return names, times, positions
-
-
-def arrays_to_trajectory(joint_names, times, positions, frame_id: str = "", stamp=None) -> JointTrajectory:
-    """A JointTrajectory with one point per row of ``positions`` (T, J) at ``times`` (T,) seconds."""
-    positions = np.asarray(positions, dtype=float)
-    msg = JointTrajectory(joint_names=list(joint_names))
-    msg.header.frame_id = frame_id
-    if stamp is not None:
-        msg.header.stamp = stamp
-    ns = np.round(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
-    msg.points = [JointTrajectoryPoint(positions=row.tolist(),
-                                       time_from_start=Duration(sec=int(t // 1_000_000_000), nanosec=int(t % 1_000_000_000)))
-                  for row, t in zip(positions, ns)]
-    return msg
+from gait_sim_node.trajectories import (TrajectoryError, arrays_to_trajectory,  # noqa: F401  (re-exported)
+                                        trajectory_to_arrays)
 
 
 def problem_from_trajectories(robot_msg: JointTrajectory, human_msg: JointTrajectory,

@@ -87,7 +87,6 @@ from typing import Optional
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -96,7 +95,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait
 from gait_interfaces.msg import FootPressure, FootPressureSeries
@@ -111,6 +110,7 @@ from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_DEPTH, SERIES_QOS
 from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
+from .trajectories import arrays_to_trajectory, trajectory_to_arrays
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
 #: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
@@ -161,13 +161,7 @@ _DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "tf_rat
 
 def gait_to_trajectory(g: gait_mod.Gait) -> JointTrajectory:
     """A JointTrajectory with one point per row of ``g.positions`` (T, J) [rad] at ``g.times``."""
-    msg = JointTrajectory(joint_names=list(g.joint_names))
-    ns = np.round(np.asarray(g.times, dtype=float) * 1e9).astype(np.int64)
-    msg.points = [JointTrajectoryPoint(positions=row.tolist(),
-                                       time_from_start=Duration(sec=int(t // 1_000_000_000),
-                                                                nanosec=int(t % 1_000_000_000)))
-                  for row, t in zip(np.asarray(g.positions, dtype=float), ns)]
-    return msg
+    return arrays_to_trajectory(g.joint_names, g.times, g.positions)
 
 
 def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
@@ -181,19 +175,7 @@ def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
     Times are taken relative to the first point. With ``model`` the gait is checked against it
     (``trial.validate_gait``: names, NaN, sampling, length, joint limits).
     """
-    names = list(msg.joint_names)
-    if not names:
-        raise ValueError("gait has no joint names")
-    if len(msg.points) == 0:
-        raise ValueError("gait has no points")
-    J = len(names)
-    bad = [k for k, p in enumerate(msg.points) if len(p.positions) != J]
-    if bad:
-        k = bad[0]
-        raise ValueError(f"wrong length: point {k} has {len(msg.points[k].positions)} positions "
-                         f"for {J} joint names ({len(bad)} such point(s))")
-    positions = np.array([p.positions for p in msg.points], dtype=float).reshape(len(msg.points), J)
-    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    names, t, positions = trajectory_to_arrays(msg)    # TrajectoryError (a ValueError) names the problem
     t = t - t[0]
     # time_from_start is quantised to ns: snap to the control grid when it is within 1 us, so
     # validate_gait's strict uniformity check judges the sampling, not the rounding.
@@ -202,7 +184,7 @@ def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
         t = grid
     spc = reference.samples_per_cycle
     n_cycles = max(1, int(round(len(t) / spc)))
-    g = gait_mod.Gait(joint_names=tuple(names), times=t, positions=positions,
+    g = gait_mod.Gait(joint_names=names, times=t, positions=positions,
                       cycle_period=spc / control_rate, n_cycles=n_cycles,
                       source="ExecuteGait goal")
     if model is not None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import (IntegerRange, ParameterDescriptor,
@@ -30,6 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from gait_sim_node import trajectories
 from gait_sim_node.qos import LATCHED_QOS
 
 from . import pipeline
@@ -42,20 +42,10 @@ _CHOICES = {"format": ("auto", "bvh", "mvnx"), "averaging": ("tree", "dba"),
 def trajectory_to_arrays(msg: JointTrajectory):
     """(joint_names tuple, times (T,) s, positions (T, J) rad) of a JointTrajectory.
     Raises MocapError (step 'robot_gait') for empty or ragged trajectories."""
-    names = tuple(msg.joint_names)
-    if not names or not msg.points:
-        raise MocapError("empty trajectory (no joints or no points)", file="<robot gait>",
-                         step="robot_gait")
-    J = len(names)
-    times = np.empty(len(msg.points))
-    pos = np.empty((len(msg.points), J))
-    for k, p in enumerate(msg.points):
-        if len(p.positions) != J:
-            raise MocapError(f"point has {len(p.positions)} positions for {J} joints",
-                             file="<robot gait>", frame=k, step="robot_gait")
-        times[k] = p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
-        pos[k] = p.positions
-    return names, times, pos
+    try:
+        return trajectories.trajectory_to_arrays(msg)
+    except trajectories.TrajectoryError as exc:
+        raise MocapError(str(exc), file="<robot gait>", frame=exc.point, step="robot_gait") from exc
 
 
 def reference_to_trajectory(ref, template: JointTrajectory) -> JointTrajectory:
