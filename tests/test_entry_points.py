@@ -157,19 +157,39 @@ def test_ctrl_c_while_the_node_module_imports_is_clean_through_ros2_run(name, ex
 
 @pytest.mark.slow
 @ros2_only
+def _pool_workers_in_group(pgid: int) -> list:
+    """pids of multiprocessing spawn workers in process group ``pgid`` (from /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            if os.getpgid(int(entry)) != pgid:
+                continue
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                if b"spawn_main" in fh.read():
+                    pids.append(int(entry))
+        except (OSError, ProcessLookupError):
+            continue
+    return pids
+
+
 def test_ctrl_c_in_a_tool_with_worker_processes_is_one_line(tmp_path):
     # calibrate with 2 spawn workers: the workers ignore the group's SIGINT
     # (spin.children_ignore_sigint), the tool prints one line and exits 130
-    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "calibrate", "--gaits", "3", "--workers", "2",
+    # enough gaits that the tool cannot finish first; the Ctrl-C comes once both workers run
+    proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "calibrate", "--gaits", "200", "--workers", "2",
                              "--no-progress", "--out", str(tmp_path / "cal.png")],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=_env(),
                             start_new_session=True)
     try:
-        try:
-            proc.wait(timeout=4.0)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=20)
+        deadline = time.monotonic() + 60
+        while len(_pool_workers_in_group(proc.pid)) < 2 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.poll() is None, "calibrate ended before its workers started"
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
     finally:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
