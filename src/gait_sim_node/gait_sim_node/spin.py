@@ -68,23 +68,33 @@ SIGNALS = SignalState()
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 
 
-def _on_signal(signum, _frame) -> None:
-    # Runs between two bytecodes of the main thread, which may hold any lock right now: no
-    # lock, no rclpy, no print (sys.stderr has a lock); os.write / os._exit are plain syscalls.
+def _count_delivery(signum) -> int:
+    """Record one delivery in :data:`SIGNALS`: its count (1 = the first signal), or 0 for the
+    duplicate of the previous one (within REPEAT_WINDOW_S). Plain stores only (handler-safe)."""
     s = SIGNALS
     now = time.monotonic()
     if s.count and now - s.last_s < REPEAT_WINDOW_S:
-        return
+        return 0
     s.count += 1
     s.last, s.last_s = signum, now
     if s.count == 1:
         s.first = signum
-    elif s.force_exit:
-        try:
-            os.write(2, b"second signal: exiting now, without a clean shutdown\n")
-        except OSError:
-            pass
-        os._exit(128 + signum)
+    return s.count
+
+
+def _exit_now(signum, text: bytes) -> None:
+    try:
+        os.write(2, text)
+    except OSError:
+        pass
+    os._exit(128 + signum)
+
+
+def _on_signal(signum, _frame) -> None:
+    # Runs between two bytecodes of the main thread, which may hold any lock right now: no
+    # lock, no rclpy, no print (sys.stderr has a lock); os.write / os._exit are plain syscalls.
+    if _count_delivery(signum) > 1 and SIGNALS.force_exit:
+        _exit_now(signum, b"second signal: exiting now, without a clean shutdown\n")
 
 
 def install_signal_handlers(force_exit: bool = True) -> bool:
@@ -342,20 +352,11 @@ def launch(target: str, headless: bool = True) -> int:
 def _interrupt_once(signum, _frame) -> None:
     # the CLIs' SIGINT handler: Python's default (KeyboardInterrupt), with the duplicate of a
     # Ctrl-C merged (see _on_signal) and a second Ctrl-C ending the process at once
-    s = SIGNALS
-    now = time.monotonic()
-    if s.count and now - s.last_s < REPEAT_WINDOW_S:
-        return
-    s.count += 1
-    s.last, s.last_s = signum, now
-    if s.count == 1:
-        s.first = signum
+    n = _count_delivery(signum)
+    if n == 1:
         raise KeyboardInterrupt
-    try:
-        os.write(2, b"second signal: exiting now\n")
-    except OSError:
-        pass
-    os._exit(128 + signum)
+    if n > 1:
+        _exit_now(signum, b"second signal: exiting now\n")
 
 
 @contextlib.contextmanager
