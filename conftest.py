@@ -66,3 +66,50 @@ def spin_until(executor, predicate, timeout_s: float = 10.0) -> bool:
 @pytest.fixture
 def spin():
     return spin_until
+
+
+def wait_for_future(future, timeout_s: float):
+    """The result of an rclpy ``future`` that another thread's executor completes; fails the
+    test after ``timeout_s`` (wall time)."""
+    import threading
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s) or future.done(), f"timed out after {timeout_s} s"
+    return future.result()
+
+
+@pytest.fixture
+def wait_future():
+    return wait_for_future
+
+
+class ProcTree:
+    """A process's tree as /proc shows it (Linux): how process tests find a launcher's nodes."""
+
+    @staticmethod
+    def children(pid: int) -> list:
+        """pids whose parent is ``pid``."""
+        out = []
+        for entry in os.listdir("/proc"):
+            if not entry.isdigit():
+                continue
+            try:
+                stat = pathlib.Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
+                out.append(int(entry))
+        return out
+
+    @staticmethod
+    def cmdline(pid: int) -> str:
+        """``pid``'s command line, arguments joined by spaces ("" once it is gone)."""
+        try:
+            return pathlib.Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            return ""
+
+
+@pytest.fixture
+def proc_tree():
+    return ProcTree

@@ -33,14 +33,7 @@ def graph(ros_context, tmp_path):
         runner.shutdown()
 
 
-def _wait(future, timeout_s):
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(timeout_s) or future.done(), f"timed out after {timeout_s} s"
-    return future.result()
-
-
-def test_hill_climbing_through_the_graph_records_and_replays(graph):
+def test_hill_climbing_through_the_graph_records_and_replays(graph, wait_future):
     from gait_optimizer_node.recording import deserialize, summarize
     from gait_optimizer_node.replay import replay_bag
     client_node, tmp_path = graph
@@ -49,9 +42,9 @@ def test_hill_climbing_through_the_graph_records_and_replays(graph):
     feedback = []
     goal = OptimizeGait.Goal(method="hill_climbing", delta_alpha=0.1, candidates=6, max_iterations=3,
                              seed=2, repetitions=2, run_name="graph_test")
-    handle = _wait(client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback)), 30)
+    handle = wait_future(client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback)), 30)
     assert handle.accepted
-    wrapped = _wait(handle.get_result_async(), 600)
+    wrapped = wait_future(handle.get_result_async(), 600)
     res = wrapped.result
     assert wrapped.status == 4, res.message  # SUCCEEDED
     assert res.similarity > 0.0, "hill climbing found no stable improvement"

@@ -25,29 +25,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "src" / "gait_optimizer_node" / "launch" / "graph.launch.py"
 
 
-def _children(pid: int) -> list:
-    """pids whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = pathlib.Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if int(fields[1]) == pid:
-            out.append(int(entry))
-    return out
-
-
-def _cmdline(pid: int) -> str:
-    try:
-        return pathlib.Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-    except OSError:
-        return ""
-
-
 def _alive(pid: int) -> bool:
     try:
         state = pathlib.Path(f"/proc/{pid}/stat").read_text()
@@ -56,16 +33,10 @@ def _alive(pid: int) -> bool:
     return state[state.rindex(")") + 2] != "Z"
 
 
-def _wait(future, timeout_s):
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(timeout_s) or future.done(), f"timed out after {timeout_s} s"
-    return future.result()
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
-def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, ros_context, tmp_path):
+def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, ros_context, tmp_path, proc_tree,
+                                                                   wait_future):
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.executors import SingleThreadedExecutor
@@ -88,13 +59,13 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, 
         deadline = time.monotonic() + 30
         launcher = None
         while time.monotonic() < deadline and launcher is None:
-            launcher = next((p for p in _children(proc.pid) if "graph" in _cmdline(p)), None)
+            launcher = next((p for p in proc_tree.children(proc.pid) if "graph" in proc_tree.cmdline(p)), None)
             time.sleep(0.1)
         assert launcher is not None, "no launcher process under ros2 run"
         while time.monotonic() < deadline and len(nodes) < 5:
-            nodes = _children(launcher)
+            nodes = proc_tree.children(launcher)
             time.sleep(0.2)
-        cmdlines = [_cmdline(p) for p in nodes]
+        cmdlines = [proc_tree.cmdline(p) for p in nodes]
         # 2 sim workers, preprocessor, monitor, optimizer (+ its recorder): one process each
         assert len(nodes) == 5, cmdlines
         from gait_optimizer_node.graph import entry_point      # each child runs its executable's entry point
@@ -110,9 +81,9 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, 
         assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=1,
                                  confirmations=-1, seed=1, run_name="processes_test")
-        handle = _wait(client.send_goal_async(goal), 90)
+        handle = wait_future(client.send_goal_async(goal), 90)
         assert handle.accepted
-        wrapped = _wait(handle.get_result_async(), 120)
+        wrapped = wait_future(handle.get_result_async(), 120)
         assert wrapped.status == 4, wrapped.result.message        # SUCCEEDED
         assert wrapped.result.bag_path
         summary = summarize(wrapped.result.bag_path)
@@ -144,7 +115,7 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, 
 
 @pytest.mark.slow
 @pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./setup.sh and . ./env.sh")
-def test_the_graph_stops_when_the_optimizer_dies(tmp_path):
+def test_the_graph_stops_when_the_optimizer_dies(tmp_path, proc_tree):
     proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "1",
                              "--bag-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
@@ -154,8 +125,8 @@ def test_the_graph_stops_when_the_optimizer_dies(tmp_path):
         from gait_optimizer_node.graph import entry_point
         target = entry_point("gait_optimizer_node", "optimizer")
         while time.monotonic() < deadline and optimizer is None:
-            for launcher in _children(proc.pid):
-                optimizer = next((p for p in _children(launcher) if target in _cmdline(p)), None)
+            for launcher in proc_tree.children(proc.pid):
+                optimizer = next((p for p in proc_tree.children(launcher) if target in proc_tree.cmdline(p)), None)
             time.sleep(0.1)
         assert optimizer is not None
         time.sleep(1.0)

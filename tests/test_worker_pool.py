@@ -51,32 +51,6 @@ def test_stall_timeout_follows_the_runs():
 
 
 # ---- helpers for the process tests ----------------------------------------------------------
-def _children(pid: int) -> list:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = pathlib.Path(f"/proc/{entry}/stat").read_text()
-            except OSError:
-                continue
-            if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
-                out.append(int(entry))
-    return out
-
-
-def _cmdline(pid: int) -> str:
-    try:
-        return pathlib.Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-    except OSError:
-        return ""
-
-
-def _wait(future, timeout_s):
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(timeout_s) or future.done(), f"timed out after {timeout_s} s"
-    return future.result()
-
 
 def _kill_group(proc):
     if proc is not None and proc.poll() is None:
@@ -105,7 +79,7 @@ def _trial_verdicts(bag_path, run_name):
 # ---- (a) a worker killed mid-trial ----------------------------------------------------------
 @pytest.mark.slow
 @needs_ros2
-def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp_path):
+def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp_path, proc_tree, wait_future):
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.executors import MultiThreadedExecutor
@@ -145,8 +119,8 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
     try:
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline and not sim1:
-            for launcher in _children(proc.pid):
-                sim1 = [p for p in _children(launcher) if "__ns:=/sim1" in _cmdline(p)]
+            for launcher in proc_tree.children(proc.pid):
+                sim1 = [p for p in proc_tree.children(launcher) if "__ns:=/sim1" in proc_tree.cmdline(p)]
             time.sleep(0.2)
         assert sim1, "no /sim1 worker process"
         client = ActionClient(node, OptimizeGait, "/optimize_gait")
@@ -154,9 +128,9 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=4,
                                  confirmations=-1, seed=1, run_name="killed_worker")
         t0 = time.monotonic()
-        handle = _wait(client.send_goal_async(goal), 60)
+        handle = wait_future(client.send_goal_async(goal), 60)
         assert handle.accepted
-        wrapped = _wait(handle.get_result_async(), 150)
+        wrapped = wait_future(handle.get_result_async(), 150)
         t_end = time.monotonic()
         text = pathlib.Path(log.name).read_text()
         assert killed.is_set(), "the test never saw /sim1 in the middle of a trial"
@@ -190,7 +164,7 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
             client.destroy()           # Node.destroy_node leaves action clients (and the node) alive
         node.destroy_node()
         if proc.poll() is None:
-            for launcher in _children(proc.pid):
+            for launcher in proc_tree.children(proc.pid):
                 os.kill(launcher, signal.SIGINT)
             try:
                 proc.wait(timeout=20)
@@ -203,7 +177,7 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
 # ---- (b) a worker started after the optimizer -----------------------------------------------
 @pytest.mark.slow
 @needs_ros2
-def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, tmp_path):
+def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, tmp_path, wait_future):
     """No worker when the goal arrives: the optimizer (``sim_namespaces`` default: every
     namespace) waits. Then the README's multi-host recipe: a worker in ``/lab7`` and a stability
     monitor of its own for it (the graph's monitor judges the root namespace only), as another
@@ -238,7 +212,7 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         # accepted now and waits for both
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=1, candidates=2, repetitions=5,
                                  confirmations=-1, seed=2, run_name="late_worker")
-        handle = _wait(client.send_goal_async(goal), 30)
+        handle = wait_future(client.send_goal_async(goal), 30)
         assert handle.accepted
         assert nodes[-1].worker_count == 0
         worker = subprocess.Popen([ROS2, "run", "gait_sim_node", "sim", "--ros-args", "-r", "__ns:=/lab7",
@@ -247,7 +221,7 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         monitor = subprocess.Popen([ROS2, "run", "stability_monitor_node", "monitor", "--ros-args",
                                     "-r", "__node:=stability_monitor_lab7", "-p", "sim_namespaces:=[/lab7]"],
                                    stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        wrapped = _wait(handle.get_result_async(), 150)
+        wrapped = wait_future(handle.get_result_async(), 150)
         assert wrapped.status == 4, wrapped.result.message
         res = wrapped.result
         summary = (pathlib.Path(res.bag_path) / "summary.txt").read_text()
@@ -281,7 +255,7 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
 @pytest.mark.slow
 @needs_ros2
 @pytest.mark.parametrize("layout,target", [("--single-process", "group"), ("--processes", "optimizer")])
-def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, tmp_path, layout, target):
+def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, tmp_path, layout, target, proc_tree, wait_future):
     """SIGINT while a goal is evaluating candidates, to the graph's process group (a terminal's
     Ctrl-C) or to the optimizer process alone (its workers keep running): the optimizer stops
     at once (OptimizerNode.stopping), every process ends within 20 s, exit 0 (group) and the
@@ -307,7 +281,7 @@ def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, t
         assert client.wait_for_server(timeout_sec=40.0), "no /optimize_gait server"
         goal = OptimizeGait.Goal(method="hill_climbing", max_iterations=30, candidates=4, repetitions=5,
                                  seed=1, run_name="ctrl_c")
-        handle = _wait(client.send_goal_async(goal, feedback_callback=lambda _: feedback.set()), 60)
+        handle = wait_future(client.send_goal_async(goal, feedback_callback=lambda _: feedback.set()), 60)
         assert handle.accepted
         assert feedback.wait(90), "no iteration within 90 s"
         time.sleep(0.5)                        # in the middle of the next iteration's trials
@@ -315,8 +289,8 @@ def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, t
         if target == "group":
             os.killpg(proc.pid, signal.SIGINT)
         else:
-            optimizer = [p for launcher in _children(proc.pid) for p in _children(launcher)
-                         if "bag_dir:=" in _cmdline(p)]
+            optimizer = [p for launcher in proc_tree.children(proc.pid) for p in proc_tree.children(launcher)
+                         if "bag_dir:=" in proc_tree.cmdline(p)]
             assert len(optimizer) == 1
             os.kill(optimizer[0], signal.SIGINT)
         code = proc.wait(timeout=30)
