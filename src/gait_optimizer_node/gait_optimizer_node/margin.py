@@ -268,16 +268,24 @@ def _fmt(v) -> str:
     return str(v).replace("|", "/")
 
 
-def _write(out: pathlib.Path, rows: list[dict]) -> None:
-    with open(out / "margin.csv", "w", newline="") as fh:
+def _write_csv(path: pathlib.Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    cols = ["study", "balance", "stabilizer", "noise", "alpha_max", "similarity_at_max", "sole_pitch_at_max_deg",
-            "sole_roll_at_max_deg", "alpha_fail", "fall_time_s", "sole_pitch_at_fail_deg", "fail_reason"]
+
+
+def _markdown_table(rows: list[dict], cols: list[str]) -> str:
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in rows]
-    (out / "margin.md").write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def _write(out: pathlib.Path, rows: list[dict]) -> None:
+    _write_csv(out / "margin.csv", rows)
+    cols = ["study", "balance", "stabilizer", "noise", "alpha_max", "similarity_at_max", "sole_pitch_at_max_deg",
+            "sole_roll_at_max_deg", "alpha_fail", "fall_time_s", "sole_pitch_at_fail_deg", "fail_reason"]
+    (out / "margin.md").write_text(_markdown_table(rows, cols))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -360,16 +368,11 @@ def run_sweep(args) -> list[dict]:
                          "min_regularity": e.min_regularity, "similarity": float(problem.similarity(a)),
                          "lateral_swing_m": swing,
                          "lateral_swing_change_pct": 100 * (swing - swing0) / swing0 if swing0 > 0 else math.nan})
-    with open(out / "sweep.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    _write_csv(out / "sweep.csv", rows)
     cols = ["group", "alpha", "at", "stable", "falls", "min_regularity", "similarity", "lateral_swing_change_pct",
             "reason"]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in rows]
     (out / "sweep.md").write_text(f"initial lateral swing {swing0:.4f} m ({args.verify_runs} runs)\n\n"
-                                  + "\n".join(lines) + "\n")
+                                  + _markdown_table(rows, cols))
     return rows
 
 
