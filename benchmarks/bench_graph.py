@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Stability evaluations per second: offline vs through the whole graph, 1 and 2 workers.
 
-    . ./env.sh && python benchmarks/bench_graph.py [--evaluations 8] [--repetitions 5]
+    . ./env.sh && python benchmarks/bench_graph.py [--evaluations 12] [--repetitions 5] [--rounds 3]
 
 All variants judge the same candidates (the initial gait and small uniform steps toward the
 human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each:
@@ -116,12 +116,15 @@ def through_graph(alphas, repetitions, workers, rates=()):
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--evaluations", type=int, default=8)
+    p.add_argument("--evaluations", type=int, default=12)
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (best reported)")
     p.add_argument("--repetitions", type=int, default=5)
     p.add_argument("--publish-rate", type=float, default=None,
                    help="graph's --publish-rate (Hz sim time; 0 = no streams); default the graph's (25)")
     p.add_argument("--joint-states-rate", type=float, default=None,
                    help="graph's --joint-states-rate (Hz; 0 = --publish-rate); default the graph's (25)")
+    p.add_argument("--tf-rate", type=float, default=None,
+                   help="graph's --tf-rate (Hz sim time; 0 = no /tf); default the graph's (5)")
     p.add_argument("--no-processes", action="store_true", help="skip the process-per-node variants")
     args = p.parse_args()
     rates_args = []
@@ -129,33 +132,50 @@ def main() -> None:
         rates_args += ["--publish-rate", str(args.publish_rate)]
     if args.joint_states_rate is not None:
         rates_args += ["--joint-states-rate", str(args.joint_states_rate)]
+    if args.tf_rate is not None:
+        rates_args += ["--tf-rate", str(args.tf_rate)]
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
     from gait_optimizer_node.experiment import load_problem
     problem, gait = load_problem([], 5)
     alphas = [np.full(len(problem.group_names), 0.02 * k) for k in range(args.evaluations)]
-    rates = {}
-    rates["offline-1"], s_off = offline(problem, gait, alphas, args.repetitions, 1)
-    rates["offline-2"], _ = offline(problem, gait, alphas, args.repetitions, 2)
-    rates["graph-1"], s_g1 = through_graph(alphas, args.repetitions, 1, rates_args)
-    rates["graph-2"], s_g2 = through_graph(alphas, args.repetitions, 2, rates_args)
+    variants = {
+        "offline-1": lambda: offline(problem, gait, alphas, args.repetitions, 1),
+        "offline-2": lambda: offline(problem, gait, alphas, args.repetitions, 2),
+        "graph-1": lambda: through_graph(alphas, args.repetitions, 1, rates_args),
+        "graph-2": lambda: through_graph(alphas, args.repetitions, 2, rates_args),
+    }
     if not args.no_processes:
-        rates["process-graph-1"], s_p1 = through_processes(alphas, args.repetitions, 1, rates_args)
-        rates["process-graph-2"], s_p2 = through_processes(alphas, args.repetitions, 2, rates_args)
+        variants["process-graph-1"] = lambda: through_processes(alphas, args.repetitions, 1, rates_args)
+        variants["process-graph-2"] = lambda: through_processes(alphas, args.repetitions, 2, rates_args)
+    # interleaved rounds, best round reported (other load on a shared machine only slows a
+    # measurement down), median beside it
+    measured = {k: [] for k in variants}
+    stable = {}
+    for r in range(args.rounds):
+        for k, run in variants.items():
+            rate, flags = run()
+            measured[k].append(rate)
+            stable[k] = sum(bool(f) for f in flags)
+        print(f"round {r + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in measured.items()),
+              flush=True)
+    rates = {k: max(v) for k, v in measured.items()}
     print(f"\n{args.evaluations} candidates x {args.repetitions} runs each, graph streams "
-          f"{' '.join(rates_args) or 'at the graph defaults'} "
-          f"(stable offline: {sum(s_off)}, graph-1: {sum(s_g1)}, graph-2: {sum(s_g2)})")
+          f"{' '.join(rates_args) or 'at the graph defaults'}; best of {args.rounds} interleaved rounds "
+          f"(median in brackets); stable candidates: " + ", ".join(f"{k} {v}" for k, v in stable.items()))
     for k, v in rates.items():
-        print(f"  {k:10s} {v:6.3f} evaluations/s")
+        print(f"  {k:16s} {v:6.3f} evaluations/s  ({float(np.median(measured[k])):.3f})  "
+              f"{1 / v:.3f} s per evaluation")
     print(f"  ratios: graph-1 / offline-1 = {rates['graph-1'] / rates['offline-1']:.3f}, "
+          f"graph-2 / offline-2 = {rates['graph-2'] / rates['offline-2']:.3f}, "
           f"offline-2 / offline-1 = {rates['offline-2'] / rates['offline-1']:.2f}, "
           f"graph-2 / graph-1 = {rates['graph-2'] / rates['graph-1']:.2f}")
     if "process-graph-1" in rates:
         p1, p2 = rates["process-graph-1"], rates["process-graph-2"]
         print(f"  process-graph-1 / offline-1 = {p1 / rates['offline-1']:.3f}, "
-              f"process-graph-2 / process-graph-1 = {p2 / p1:.2f}, "
-              f"process-graph-2 / graph-2 = {p2 / rates['graph-2']:.2f}; one evaluation "
-              f"({args.repetitions} runs) through the process graph: {1 / p1:.2f} s wall "
-              f"(stable: process-graph-1: {sum(s_p1)}, process-graph-2: {sum(s_p2)})")
+              f"process-graph-2 / offline-2 = {p2 / rates['offline-2']:.3f}, "
+              f"process-graph-2 / process-graph-1 = {p2 / p1:.2f}; one evaluation ({args.repetitions} runs) "
+              f"through the process graph: {1 / p1:.3f} s wall with 1 worker, {1 / p2:.3f} s per "
+              f"evaluation with 2")
 
 
 if __name__ == "__main__":

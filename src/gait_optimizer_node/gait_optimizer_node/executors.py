@@ -8,25 +8,16 @@ from __future__ import annotations
 
 from gait_sim_node import spin
 
-#: Nodes whose callbacks block (action execute callbacks run a whole trial / optimisation)
-#: and must still serve cancels and results meanwhile: they get a small thread pool.
-BLOCKING_NODE_NAMES = ("gait_sim", "gait_optimizer")
-
-
 class GraphExecutors(spin.NodeThreads):
     """Spin each node of the graph with an executor of its own, each in its own thread
     (``gait_sim_node.spin.NodeThreads``), and close an open recording before the executors stop.
 
-    Why not one executor for all: rclpy's MultiThreadedExecutor costs about 1-2 ms of GIL time
-    per callback with many entities (the recorder drains /foot_pressure and /joint_states from a
-    timer instead of one callback per sample, the monitor takes one per run, from
-    /foot_pressure_series), so one shared executor slows the whole graph. A SingleThreadedExecutor per node keeps
-    each wait set small; the nodes whose action callbacks block get a MultiThreadedExecutor of
-    three threads.
+    Why an executor per node: each SingleThreadedExecutor rebuilds its wait set from its own
+    nodes' entities on every wake, so one node's traffic (the recorder drains /foot_pressure and
+    /joint_states from a timer; the monitor takes one message per run) does not make the
+    others' waits longer. The action servers' execute callbacks run their work off the executor
+    (``gait_sim_node.spin.run_in_thread``, which also says why no MultiThreadedExecutor).
     """
-
-    def __init__(self, nodes):
-        super().__init__(nodes, num_threads={name: 3 for name in BLOCKING_NODE_NAMES})
 
     def shutdown(self, timeout_s: float = 5.0) -> None:
         for node in self.nodes:

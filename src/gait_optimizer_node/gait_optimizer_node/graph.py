@@ -40,7 +40,7 @@ import subprocess
 import sys
 import time
 
-from gait_optimizer_node.executors import BLOCKING_NODE_NAMES, GraphExecutors  # noqa: F401 (graph.GraphExecutors)
+from gait_optimizer_node.executors import GraphExecutors  # noqa: F401 (graph.GraphExecutors)
 from gait_sim_node import spin
 
 PROG = "ros2 run gait_optimizer_node graph"

@@ -31,9 +31,11 @@ last good message of each is kept; while the latest one is bad, goals are reject
 names the reason) and the server stays up; good data makes goals acceptable again. A goal that
 arrives before any reference (start-up) is accepted and waits for them (``wait_references``).
 
-Threading: the execute callback blocks while the optimiser runs, so the node needs a
-MultiThreadedExecutor (``graph`` uses one); clients and subscriptions live in a reentrant
-callback group and are served by the other executor threads meanwhile.
+Threading: the execute callback is a coroutine that runs the optimisation on a thread of its own
+(``gait_sim_node.spin.run_in_thread``), so the node's SingleThreadedExecutor serves the pool's
+action clients, the verdicts and cancel requests meanwhile; that thread sleeps until a result or
+a verdict wakes it (``WorkerPool.wake``). ``destroy_node`` waits for it (at most
+``GOAL_STOP_WAIT_S``).
 """
 from __future__ import annotations
 
@@ -67,6 +69,9 @@ VERDICT_QOS = EVENT_QOS
 #: server. rclpy's default, 900 s, kept every goal of the last 15 minutes in memory
 #: (benchmarks/soak.py); clients ask for the result when the goal is accepted, so they lose nothing.
 RESULT_TIMEOUT_S = 60
+#: Seconds ``destroy_node`` waits for a running goal's thread to stop (it cancels its trials,
+#: closes its recording and aborts the goal; a trial in flight ends within one run).
+GOAL_STOP_WAIT_S = 10.0
 
 
 def default_bag_dir() -> pathlib.Path:
@@ -105,6 +110,7 @@ class OptimizerNode(Node):
         self._cb = ReentrantCallbackGroup()
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._goal_lock = threading.Lock()        # held by the thread that runs a goal
         self._references = ReferenceState()
         self._verdicts: dict[str, StabilityVerdict] = {}
         self._expected_trials: set[str] = set()   # trial ids evaluate_gaits is waiting for
@@ -148,6 +154,8 @@ class OptimizerNode(Node):
         clients, which ``Node.destroy_node`` leaves alone (they hold the node's handle: the node
         stayed in the ROS graph after it was destroyed, for as long as the process lived)."""
         self._stop.set()
+        if self._goal_lock.acquire(timeout=GOAL_STOP_WAIT_S):   # the goal's thread has seen it
+            self._goal_lock.release()
         self._server.destroy()
         self.pool.destroy()
         return super().destroy_node()
@@ -179,6 +187,7 @@ class OptimizerNode(Node):
             with self._lock:
                 if msg.trial_id in self._expected_trials:
                     self._verdicts[msg.trial_id] = msg
+                    self.pool.wake()
 
     # ---- goals --------------------------------------------------------------------------
     def _on_goal(self, goal: OptimizeGait.Goal):
@@ -221,7 +230,15 @@ class OptimizerNode(Node):
                            f"({reason or 'missing: ' + ', '.join(absent)}; are gait_sim_node and "
                            "mocap_preprocessor_node running?)")
 
-    def _execute(self, goal_handle):
+    async def _execute(self, goal_handle):
+        from gait_sim_node.spin import run_in_thread
+        return await run_in_thread(self, self._execute_blocking, goal_handle, name="optimize_gait")
+
+    def _execute_blocking(self, goal_handle):
+        with self._goal_lock:
+            return self._run_goal(goal_handle)
+
+    def _run_goal(self, goal_handle):
         try:
             return OptimizationRun(self, goal_handle).execute()
         except OptimizationCancelled:
@@ -289,6 +306,7 @@ class OptimizerNode(Node):
                 max_workers=max_workers, stall_timeout_s=self._worker_timeout_s, wait_s=self._worker_wait_s)
             results: list[Evaluation | None] = [None] * len(gaits)
             while any(r is None for r in results):
+                self.pool.arm()
                 if stop():
                     raise OptimizationCancelled()
                 for trial, res, t_result in done:
@@ -308,7 +326,8 @@ class OptimizerNode(Node):
                     results[trial.index] = Evaluation(bool(stable), reason, int(res.falls), float(min_reg),
                                                       list(res.lateral_swing), list(res.forward_distance),
                                                       trial.trial_id)
-                time.sleep(0.002)
+                if any(r is None for r in results):
+                    self.pool.sleep(0.1)     # until a verdict arrives (_on_verdict wakes it)
             return results
         finally:
             ids = set(trial_ids) | {t.trial_id for t in trials} | {i.trial_id for i in self.pool.incidents[incidents:]}

@@ -166,6 +166,23 @@ class WorkerPool:
         self._last_refresh = -1e9
         self._lock = threading.Lock()       # refresh: the goal's thread and worker_count callers
         self._destroyed = False
+        # Set by whatever the goal's thread waits for (a goal response, a result, a verdict), so
+        # that it sleeps until then instead of polling: a 5 ms polling loop on the goal's
+        # thread cost the sim worker of the same process half its speed (GIL and a core).
+        self._wake = threading.Event()
+
+    # ---- waiting ------------------------------------------------------------------------
+    def wake(self, *_args) -> None:
+        """Wake the thread in :meth:`sleep` (any thread; usable as a future's done callback)."""
+        self._wake.set()
+
+    def arm(self) -> None:
+        """Before looking at the state a :meth:`sleep` waits on: a wake after this is kept."""
+        self._wake.clear()
+
+    def sleep(self, timeout_s: float) -> None:
+        """Until :meth:`wake` (since the last :meth:`arm`) or ``timeout_s``."""
+        self._wake.wait(timeout_s)
 
     # ---- discovery ----------------------------------------------------------------------
     def refresh(self, force: bool = False) -> None:
@@ -302,6 +319,7 @@ class _Slot:
         now = time.monotonic()
         self.t_sent = self.t_alive = now
         self.send = worker.client.send_goal_async(trial.make_goal(trial.trial_id), feedback_callback=self._on_feedback)
+        self.send.add_done_callback(pool.wake)
 
     def _on_feedback(self, _msg) -> None:          # executor thread: a run finished
         now = time.monotonic()
@@ -311,19 +329,22 @@ class _Slot:
 
 def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool],
                on_result: Callable[[Trial, object], None], max_workers: int = 0,
-               stall_timeout_s: float = 0.0, wait_s: float = 30.0, poll_s: float = 0.005) -> None:
+               stall_timeout_s: float = 0.0, wait_s: float = 30.0, poll_s: float = 0.1) -> None:
     """Run every trial on the pool's usable workers, one at a time per worker, at most
     ``max_workers`` at once (0 = every usable worker); re-dispatch the trials of lost workers
     (module doc). ``on_result(trial, result)`` gets each SUCCEEDED ExecuteGait result (the
     caller then waits for its verdict). OptimizationCancelled when ``should_stop()`` (running
     goals are cancelled); RuntimeError when a worker rejects or fails a trial, when a trial is
-    lost MAX_ATTEMPTS times, or when no worker is usable for ``wait_s``."""
+    lost MAX_ATTEMPTS times, or when no worker is usable for ``wait_s``. Between two looks it
+    sleeps until a goal response or result arrives (``WorkerPool.wake``), at most ``poll_s``
+    (discovery, stall timeouts and cancellation are checked at least that often)."""
     log = pool.node.get_logger()
     pending = collections.deque(trials)
     inflight: dict = {}              # namespace -> _Slot
     no_worker_since = None
     try:
         while pending or inflight:
+            pool.arm()
             if should_stop():
                 raise OptimizationCancelled()
             pool.refresh()
@@ -344,6 +365,7 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                     no_worker_since = None
             timeout = pool.stall_timeout(stall_timeout_s)
             now = time.monotonic()
+            freed = False
             for ns in list(inflight):
                 slot = inflight[ns]
                 trial, w = slot.trial, slot.worker
@@ -354,12 +376,14 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                         raise RuntimeError(f"sim worker {label(ns)} rejected trial {trial.trial_id}")
                     slot.t_alive = time.monotonic()
                     slot.result = slot.handle.get_result_async()
+                    slot.result.add_done_callback(pool.wake)
                 if slot.result is not None and slot.result.done():
                     wrapped = slot.result.result()
                     if wrapped.status == GoalStatus.STATUS_SUCCEEDED:
                         del inflight[ns]
                         w.trials += 1
                         on_result(trial, wrapped.result)
+                        freed = True
                         continue
                     message = wrapped.result.message
                     if wrapped.status == GoalStatus.STATUS_CANCELED or message.startswith("node shutting down"):
@@ -374,7 +398,9 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                 if lost:
                     del inflight[ns]
                     _lose(pool, slot, lost, pending, log)
-            time.sleep(poll_s)
+                    freed = True
+            if (pending or inflight) and not (freed and pending):
+                pool.sleep(poll_s)      # a freed worker with trials pending: dispatch at once
     finally:
         for slot in inflight.values():      # cancelled / failed: stop what still runs
             if slot.handle is not None and slot.handle.accepted:

@@ -70,10 +70,10 @@ changed at run time and take effect at the next trial; bad values are rejected w
 ``frame_prefix`` (read-only; default from the namespace: '' or 'sim1/'),
 ``real_time_factor``, ``repetitions_default``.
 
-Threading: the action's execute callback blocks while it simulates, so spin the node with a
-MultiThreadedExecutor; the action server is in a ReentrantCallbackGroup so goal and cancel
-requests are served by other executor threads meanwhile (each busy worker holds one executor
-thread: give the executor at least workers + 2 threads).
+Threading: the action's execute callback is a coroutine that runs the trial on a thread of its
+own (``spin.run_in_thread``; trials queue on a lock, one at a time), so a SingleThreadedExecutor
+serves goal, cancel and result requests meanwhile (``spin.run_in_thread`` says why not a
+MultiThreadedExecutor).
 """
 from __future__ import annotations
 
@@ -673,7 +673,12 @@ class SimNode(Node):
     def _should_stop(self, goal_handle) -> bool:
         return goal_handle.is_cancel_requested or self._stop.is_set() or not self.context.ok()
 
-    def _execute(self, goal_handle):
+    async def _execute(self, goal_handle):
+        from gait_sim_node.spin import run_in_thread
+        return await run_in_thread(self, self._execute_blocking, goal_handle,
+                                   name=f"trial:{goal_handle.request.trial_id}")
+
+    def _execute_blocking(self, goal_handle):
         with self._trial_lock:        # one trial at a time per worker; later goals wait here
             return self._run_trial(goal_handle)
 
@@ -803,7 +808,7 @@ def main(args=None) -> int:
     prog = "ros2 run gait_sim_node sim"
     # one thread simulates; the others serve goal/cancel requests and parameters meanwhile
     # (destroy_node stops a running trial first)
-    return run_main(prog, lambda _opts: [SimNode()], args, num_threads=4, parser=node_parser(
+    return run_main(prog, lambda _opts: [SimNode()], args, parser=node_parser(
         prog, "One HOAP-2 simulator worker: the <ns>/execute_gait action server (namespace it for a pool)."))
 
 

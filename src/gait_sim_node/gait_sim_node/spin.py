@@ -170,23 +170,51 @@ def init_ros(args=None) -> None:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
 
 
-class NodeThreads:
-    """Spin each node with an executor of its own, each in a daemon thread of its own (the
-    layout of ``gait_optimizer_node.graph.GraphExecutors``, which says why). ``num_threads``:
-    the thread count of a MultiThreadedExecutor (for nodes whose callbacks block), for every
-    node (an int) or by node name (a dict); a node with fewer than 2 gets a
-    SingleThreadedExecutor."""
+async def run_in_thread(node, fn, *args, name: str = "work"):
+    """``await`` this in a callback (an action's execute callback, made ``async``) to run
+    ``fn(*args)`` on a thread of its own and get its result (or exception): the node's
+    SingleThreadedExecutor keeps serving the node's other callbacks - goal and cancel requests,
+    result requests, subscriptions - while ``fn`` blocks.
 
-    def __init__(self, nodes, num_threads: int | dict | None = None):
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    Why not a MultiThreadedExecutor, the usual way to let a callback block: rclpy 7.1.6's
+    re-queues a callback that waits in its thread pool and then returns from the wait at once,
+    over and over, while holding the GIL (ros2/rclpy#1452, fixed upstream by ros2/rclpy#1547,
+    which 7.1.6 does not have). Measured (``benchmarks/bench_graph.py``, 2026-12-25): the
+    optimizer's MultiThreadedExecutor woke about 2,000 times per trial with nothing ready and
+    starved the sim worker of the same process (whole graph in one process, 1 worker: 0.46
+    evaluations/s with it, 1.38 with SingleThreadedExecutors).
+    """
+    from rclpy.task import Future
+    done = Future()
+
+    def target() -> None:
+        try:
+            done.set_result(fn(*args))
+        except BaseException as exc:  # handed to the awaiting callback
+            done.set_exception(exc)
+        finally:
+            executor = node.executor  # resume the callback now, not at the executor's next wake
+            if executor is not None:
+                executor.wake()
+
+    threading.Thread(target=target, name=name, daemon=True).start()
+    return await done
+
+
+class NodeThreads:
+    """Spin each node with a SingleThreadedExecutor of its own, each in a daemon thread of its
+    own (the layout of ``gait_optimizer_node.graph.GraphExecutors``, which says why). Callbacks
+    that block run their work with :func:`run_in_thread`, so no node needs more than one
+    executor thread."""
+
+    def __init__(self, nodes):
+        from rclpy.executors import SingleThreadedExecutor
         self.nodes = list(nodes)
         self.executors = []
         self.threads = []
         self.errors = []
         for node in self.nodes:
-            n = num_threads.get(node.get_name(), 0) if isinstance(num_threads, dict) else int(num_threads or 0)
-            ex = MultiThreadedExecutor(num_threads=n, context=node.context) if n > 1 \
-                else SingleThreadedExecutor(context=node.context)
+            ex = SingleThreadedExecutor(context=node.context)
             ex.add_node(node)
             self.executors.append(ex)
 
@@ -256,14 +284,14 @@ def spin_nodes(nodes, runner=None, poll_s: float = 0.1) -> int:
 
 
 def run_main(prog: str, make_nodes, args=None, *, parser: argparse.ArgumentParser | None = None,
-             runner=None, num_threads: int | dict | None = None) -> int:
+             runner=None) -> int:
     """The ``main()`` of a node executable: parse, init, make the nodes, spin, shut down.
 
     ``prog``: the command (``ros2 run <package> <executable>``) for help and error lines.
     ``make_nodes(opts)``: the nodes to spin, from the parsed non-ROS arguments ``opts``
     (``parser``'s, default :func:`node_parser`: no options). ``args``: the whole command line,
-    program name first (default ``sys.argv``), ROS arguments included. ``runner`` /
-    ``num_threads``: how the nodes are spun (:func:`spin_nodes`, :class:`NodeThreads`).
+    program name first (default ``sys.argv``), ROS arguments included. ``runner``: how the nodes
+    are spun (:func:`spin_nodes`, default :class:`NodeThreads`).
     Returns the exit code (see the module doc); ``--help`` and argparse errors exit from here.
     """
     argv = sys.argv if args is None else list(args)
@@ -284,8 +312,6 @@ def run_main(prog: str, make_nodes, args=None, *, parser: argparse.ArgumentParse
         return 1
     try:
         nodes = [] if stop_requested() else list(make_nodes(opts))
-        if num_threads and runner is None:
-            return spin_nodes(nodes, runner=lambda ns: NodeThreads(ns, num_threads))
         return spin_nodes(nodes, runner=runner)
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
