@@ -8,7 +8,7 @@ optimisation in progress is closed and its bag finalised).
 
 Two layouts, one table of nodes and parameters (:func:`node_specs`), so they cannot drift:
 
-- ``--processes``: each node in a process of its own, the node's own executable
+- ``--processes`` (the default): each node in a process of its own, the node's own executable
   (``sim``, ``preprocessor``, ``monitor``, ``optimizer``; the run recorder lives in the
   optimizer's process), the way ``launch/graph.launch.py`` starts them on a full ROS 2 install.
   The launcher supervises them (:func:`run_processes`): a child that dies is logged with its exit
@@ -18,15 +18,11 @@ Two layouts, one table of nodes and parameters (:func:`node_specs`), so they can
   stop. Each child is the leader of a process group of its own, so a terminal's Ctrl-C reaches
   the launcher only and each node gets exactly one SIGINT; a child gets SIGTERM should the
   launcher itself be killed (``PR_SET_PDEATHSIG``).
-- ``--single-process`` (the default for now): every node in this process, an executor per node
-  in its own thread (:class:`GraphExecutors`); what the integration tests use (:func:`make_nodes`).
-  ``benchmarks/bench_graph.py`` measured the process layout 10-30 % slower than one process on
-  this 2-core machine while other jobs kept both cores busy (2026-12-22, 6 candidates x 5 runs,
-  four alternating rounds: 0.83-0.91 x with the default 25 Hz streams). Without the per-sample
-  streams (``--publish-rate 0 --joint-states-rate 0``) it was as fast (1.08 x with one worker,
-  0.99 x with two): the cost is carrying /joint_states and /foot_pressure between processes to
-  the recorder. ``DEFAULT_SINGLE_PROCESS`` switches the default once the process layout
-  measures at least as fast.
+- ``--single-process``: every node in this process, an executor per node in its own thread
+  (:class:`GraphExecutors`); what the integration tests use (:func:`make_nodes`). In one
+  process every node shares one GIL: ``benchmarks/bench_graph.py`` (2026-12-25, quiet machine,
+  12 candidates x 5 runs, best of 3 rounds) measured 2 workers at 3.29 evaluations/s with a
+  process per node against 2.40 in one process, 1 worker at 2.01 against 1.75.
 """
 from __future__ import annotations
 
@@ -45,7 +41,7 @@ from gait_sim_node import spin
 
 PROG = "ros2 run gait_optimizer_node graph"
 #: The layout of ``graph`` without --processes / --single-process (see the module doc).
-DEFAULT_SINGLE_PROCESS = True
+DEFAULT_SINGLE_PROCESS = False
 
 
 def worker_namespaces(workers: int) -> list[str]:

@@ -195,7 +195,10 @@ async def run_in_thread(node, fn, *args, name: str = "work"):
         finally:
             executor = node.executor  # resume the callback now, not at the executor's next wake
             if executor is not None:
-                executor.wake()
+                try:
+                    executor.wake()
+                except Exception:     # the executor was shut down meanwhile: nobody to resume
+                    pass
 
     threading.Thread(target=target, name=name, daemon=True).start()
     return await done
