@@ -61,36 +61,15 @@ def _evaluate(optimizer, alphas, repetitions, workers):
 
 def through_processes(alphas, repetitions, workers, rates=()):
     """The process-per-node layout: sim workers, preprocessor and monitor as the launcher starts
-    them (``graph.process_commands``, supervised children), optimizer + recorder here."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.parameter import Parameter
-
+    them (``graph.process_commands``, supervised children), optimizer + recorder here
+    (``graph_eval.ProcessGraph``, which ``experiment --graph`` uses too)."""
     from gait_optimizer_node import graph
-    from gait_optimizer_node.optimizer_node import OptimizerNode
-    from gait_optimizer_node.recorder_node import RunRecorder
+    from gait_optimizer_node.graph_eval import ProcessGraph
 
     bag_dir = tempfile.mkdtemp(prefix="bench_graph_proc_")
     args = graph.build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir, *rates])
-    specs = {s.name: s for s in graph.node_specs(args)}
-    setup = graph._child_setup(os.getpid())
-    children = [graph.Child(spec, argv, setup) for spec, argv in graph.process_commands(args)
-                if spec.name != graph.ESSENTIAL]
-    ctx = Context()
-    rclpy.init(context=ctx)
-    runner = None
-    try:
-        def overrides(name):
-            return [Parameter(k, value=v) for k, v in specs[name].params.items()]
-        recorder = RunRecorder(context=ctx, parameter_overrides=overrides("run_recorder"))
-        optimizer = OptimizerNode(recorder=recorder, context=ctx, parameter_overrides=overrides(graph.ESSENTIAL))
-        runner = graph.GraphExecutors([recorder, optimizer]).start()
-        return _evaluate(optimizer, alphas, repetitions, workers)
-    finally:
-        if runner is not None:
-            runner.shutdown()
-        rclpy.try_shutdown(context=ctx)
-        graph.stop_children(children)
+    with ProcessGraph(args) as g:
+        return _evaluate(g.optimizer, alphas, repetitions, workers)
 
 
 def through_graph(alphas, repetitions, workers, rates=()):

@@ -3,7 +3,9 @@
 R restarts (default 10) of every method from the same initial CPG gait toward the same human
 reference, each with its own seed, judged by the same stability evaluation as the graph (trial
 runner + monitor verdicts, :mod:`gait_optimizer_node.local_eval`), run offline on a process
-pool for speed. Every restart of every method gets the same budget of stability evaluations
+pool for speed; with ``--graph``, through the ROS graph itself (sim worker processes, stability
+monitor, the optimizer's worker pool: :mod:`gait_optimizer_node.graph_eval`), with the same
+seeds and so the same verdicts. Every restart of every method gets the same budget of stability evaluations
 (our choice: the paper reports iterations, but PG spends 25 evaluations per iteration and SC
 one, so an evaluation budget is the fair comparison on a fixed compute budget).
 
@@ -11,7 +13,10 @@ Writes to ``--out``: ``results.csv`` (one row per restart), ``table.md`` (mean f
 with 95 % confidence intervals per method, Student t), ``fig5_similarity.png`` (the paper's
 Fig. 5), ``fig6_alpha_hill_climbing.png`` (alpha per joint group over iterations of the best
 HC restart, Fig. 6), ``lateral_swing.png`` (initial vs optimised lateral torso swing) and
-``summary.txt`` (including whether the paper's ordering HC ≈ PG > SC, Cor holds: Welch t-tests).
+``summary.txt`` (including whether the paper's ordering HC ≈ PG > SC, Cor holds: Welch t-tests);
+with ``--graph`` also ``bags/experiment/`` (every ExecuteGait run's /foot_pressure_series and
+every /stability_verdict of the experiment, one bag) and ``bags/graph_nodes.log`` (the node
+processes' output).
 """
 from __future__ import annotations
 
@@ -73,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--confirmations", type=int, default=0,
                    help="further fresh-noise evaluations a stable candidate must pass before it is "
                         "accepted (0 = none, the paper; counted in --max-evaluations)")
+    p.add_argument("--graph", action="store_true",
+                   help="run every evaluation through the ROS graph (sim worker processes, stability monitor, "
+                        "worker pool) instead of the offline pool; same seeds, same verdicts")
     p.add_argument("--out", default="", help="output folder (default: out/experiment/<time>)")
     return p
 
@@ -94,10 +102,31 @@ def load_problem(reference_files, cycles: int, balance: str = "none"):
                                    balance=balance, samples_per_cycle=gait.samples_per_cycle), gait
 
 
+#: ``--graph``: the sim workers' per-sample streams (/foot_pressure, /joint_states) are off.
+#: Verdicts come from /foot_pressure_series (one message per run) whatever the rate; at the
+#: graph's 25 Hz the experiment's bag grew by about 0.6 MB per run (some 8 GB for the paper's
+#: comparison), without them by 0.03 MB, at the same evaluation rate (2 workers, 2026-12-25).
+#: /tf (not recorded) keeps the graph's rate, so RViz2 / Foxglove can watch the robots.
+GRAPH_STREAMS = {"publish_rate": 0.0, "joint_states_rate": 0.0}
+
+
+def make_evaluator(args, problem, gait, out: pathlib.Path):
+    """The experiment's stability evaluator: LocalEvaluator (offline process pool), or with
+    ``args.graph`` a GraphEvaluator (the ROS graph, ``args.workers`` sim worker processes;
+    recorded to ``out/bags/experiment``). Same arguments, same seeds."""
+    common = dict(repetitions=args.repetitions, threshold=args.threshold, workers=args.workers,
+                  seed=args.seed * 7919 + 17, stabilizer=args.stabilizer)
+    if not args.graph:
+        from gait_optimizer_node.local_eval import LocalEvaluator
+        return LocalEvaluator(problem, gait, **common)
+    from gait_optimizer_node.graph_eval import GraphEvaluator
+    return GraphEvaluator(problem, gait, **common, bag_dir=out / "bags", record="experiment",
+                          reference=args.reference, cycles=args.cycles, **GRAPH_STREAMS)
+
+
 def run_experiment(args) -> pathlib.Path:
     from tqdm import tqdm
 
-    from gait_optimizer_node.local_eval import LocalEvaluator
     from gait_optimizer_node.optimizers import make_optimizer
     from gait_optimizer_node.report import plot_alpha_history
 
@@ -112,10 +141,8 @@ def run_experiment(args) -> pathlib.Path:
     problem, gait = load_problem(args.reference, args.cycles, args.balance)
     rows, histories = [], {}
     total = len(args.methods) * args.restarts
-    # One process pool for the whole experiment; every restart resets it to its own seed.
-    with LocalEvaluator(problem, gait, repetitions=args.repetitions, threshold=args.threshold,
-                        workers=args.workers, seed=args.seed * 7919 + 17,
-                        stabilizer=args.stabilizer) as evaluator:
+    # One process pool (or one graph) for the whole experiment; every restart resets it to its own seed.
+    with make_evaluator(args, problem, gait, out) as evaluator:
         base = evaluator.evaluate_full([np.zeros(len(problem.group_names))])[0]
         swing0 = float(np.mean(base.lateral_swing))
         bar = tqdm(total=total, desc="restarts", unit="run", dynamic_ncols=True)
