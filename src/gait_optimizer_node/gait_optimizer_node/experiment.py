@@ -102,12 +102,14 @@ def load_problem(reference_files, cycles: int, balance: str = "none"):
                                    balance=balance, samples_per_cycle=gait.samples_per_cycle), gait
 
 
-#: ``--graph``: the sim workers' per-sample streams (/foot_pressure, /joint_states) are off.
-#: Verdicts come from /foot_pressure_series (one message per run) whatever the rate; at the
-#: graph's 25 Hz the experiment's bag grew by about 0.6 MB per run (some 8 GB for the paper's
-#: comparison), without them by 0.03 MB, at the same evaluation rate (2 workers, 2026-12-25).
-#: /tf (not recorded) keeps the graph's rate, so RViz2 / Foxglove can watch the robots.
-GRAPH_STREAMS = {"publish_rate": 0.0, "joint_states_rate": 0.0}
+#: ``--graph``: the sim workers' streams (/foot_pressure, /joint_states, /tf) are off, because
+#: the experiment's bag records them: verdicts come from /foot_pressure_series (one message per
+#: run) whatever the rates, at the same evaluation rate with or without them (2 workers,
+#: 2026-12-25). With the graph's 25 Hz samples a run added about 0.6 MB to the bag; the paper's
+#: comparison (--restarts 10 --max-evaluations 50, 14,130 runs) with /tf alone at 5 Hz wrote
+#: 2.7 GB, 796,485 /tf messages of 827,368. Without streams a run adds about 0.03 MB (the
+#: series and its verdicts): some 0.4 GB for that comparison.
+GRAPH_STREAMS = {"publish_rate": 0.0, "joint_states_rate": 0.0, "tf_rate": 0.0}
 
 
 def make_evaluator(args, problem, gait, out: pathlib.Path):
