@@ -82,10 +82,11 @@ def _trial_verdicts(bag_path, run_name):
 def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp_path, proc_tree, wait_future):
     import rclpy
     from rclpy.action import ActionClient
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
     from gait_interfaces.action import OptimizeGait
-    from gait_interfaces.msg import FootPressureSeries
+    from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
+    from gait_sim_node.qos import EVENT_QOS
 
     log = open(tmp_path / "graph.log", "w+")
     proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "2",
@@ -98,14 +99,21 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
     kill_time = []
     sim1 = []
 
+    first_runs = set()               # /sim1 trials whose first (not last) run has been published
+
     def on_series(ns, msg):
         series[ns].append((time.monotonic(), msg.trial_id, msg.repetition, msg.last_in_trial))
-        # /sim1 has finished the first run of a multi-run trial: kill it during the next one (a
-        # moment later, so that its series has reached every subscriber: a killed writer's
-        # undelivered samples die with it)
-        if ns == "/sim1" and sim1 and not killed.is_set() and msg.repetition == 0 and not msg.last_in_trial:
+        if ns == "/sim1" and msg.repetition == 0 and not msg.last_in_trial:
+            first_runs.add(msg.trial_id)
+
+    def on_verdict(msg):
+        # /sim1 has finished the first run of a multi-run trial and the monitor has judged it:
+        # kill /sim1 during the next run. Waiting for the run's verdict, not a fixed delay after
+        # its series, makes "the finished run's verdict is in the bag" hold by construction (a
+        # killed writer's undelivered samples die with it: a 0.3 s delay lost the race once).
+        if sim1 and not killed.is_set() and msg.repetition == 0 and msg.trial_id in first_runs:
             killed.set()
-            threading.Timer(0.3, kill).start()
+            kill()
 
     def kill():
         os.kill(sim1[0], signal.SIGKILL)
@@ -113,7 +121,8 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
     for ns in series:
         node.create_subscription(FootPressureSeries, f"{ns}/foot_pressure_series",
                                  lambda m, ns=ns: on_series(ns, m), _series_qos())
-    executor = MultiThreadedExecutor(num_threads=2, context=ros_context)
+    node.create_subscription(StabilityVerdict, "/stability_verdict", on_verdict, EVENT_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     threading.Thread(target=executor.spin, daemon=True).start()
     try:
