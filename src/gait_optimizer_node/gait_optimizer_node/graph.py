@@ -173,9 +173,10 @@ def spin_nodes(nodes) -> int:
     return spin.spin_nodes(nodes, runner=GraphExecutors)
 
 
-def make_nodes(args, context=None) -> list:
+def make_nodes(args, context=None, only=None) -> list:
     """The graph's nodes in this process (not yet added to an executor), from :func:`node_specs`;
-    the optimizer, last, records through the recorder made before it."""
+    the optimizer, last, records through the recorder made before it. ``only``: the node names
+    to make (default all), e.g. the recorder and the optimizer beside the other nodes' processes."""
     from rclpy.parameter import Parameter
 
     from gait_optimizer_node.optimizer_node import OptimizerNode
@@ -189,6 +190,8 @@ def make_nodes(args, context=None) -> list:
     common = {"context": context} if context is not None else {}
     nodes, recorder = [], None
     for spec in node_specs(args):
+        if only is not None and spec.name not in only:
+            continue
         overrides = [Parameter(k, value=v) for k, v in spec.params.items()]
         if spec.namespace:
             common_ns = {**common, "namespace": spec.namespace}

@@ -95,22 +95,13 @@ class ProcessGraph:
     def _start_optimizer(self, graph) -> None:
         import rclpy
         from rclpy.context import Context
-        from rclpy.parameter import Parameter
         from rclpy.signals import SignalHandlerOptions
 
-        from gait_optimizer_node.optimizer_node import OptimizerNode
-        from gait_optimizer_node.recorder_node import RunRecorder
-
-        specs = {s.name: s for s in graph.node_specs(self.args)}
-
-        def overrides(name: str) -> list:
-            return [Parameter(k, value=v) for k, v in specs[name].params.items()]
         self.context = Context()
         # no rclpy signal handlers: Ctrl-C stays the caller's (a KeyboardInterrupt in the CLIs)
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.recorder = RunRecorder(context=self.context, parameter_overrides=overrides("run_recorder"))
-        self.optimizer = OptimizerNode(recorder=self.recorder, context=self.context,
-                                       parameter_overrides=overrides(graph.ESSENTIAL))
+        self.recorder, self.optimizer = graph.make_nodes(self.args, context=self.context,
+                                                         only=("run_recorder", graph.ESSENTIAL))
         self.runner = graph.GraphExecutors([self.recorder, self.optimizer]).start()
 
     def failure(self) -> str:
