@@ -806,8 +806,8 @@ def main(args=None) -> int:
     worker until Ctrl-C / SIGTERM (exit 0); bad parameters: one line, exit 2 (gait_sim_node.spin)."""
     from gait_sim_node.spin import node_parser, run_main
     prog = "ros2 run gait_sim_node sim"
-    # one thread simulates; the others serve goal/cancel requests and parameters meanwhile
-    # (destroy_node stops a running trial first)
+    # a trial runs on a thread of its own (_execute); the executor serves goal/cancel requests
+    # and parameters meanwhile (destroy_node stops a running trial first)
     return run_main(prog, lambda _opts: [SimNode()], args, parser=node_parser(
         prog, "One HOAP-2 simulator worker: the <ns>/execute_gait action server (namespace it for a pool)."))
 
