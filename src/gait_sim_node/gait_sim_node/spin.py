@@ -227,7 +227,12 @@ class NodeThreads:
             executor.spin()
         except ExternalShutdownException:
             pass
-        except Exception as exc:  # a node's bug: say it, the main thread then shuts down
+        except Exception as exc:
+            if not executor.context.ok():
+                # Ctrl-C ended the context while a callback ran: its publish then fails ("context
+                # is invalid"; seen in the preprocessor 0.9 s after a SIGINT). A shutdown, not a bug.
+                return
+            # a node's bug: say it, the main thread then shuts down
             self.errors.append(exc)
             import traceback
             traceback.print_exc()
