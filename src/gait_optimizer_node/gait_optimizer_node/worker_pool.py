@@ -58,9 +58,12 @@ MAX_ATTEMPTS = 4
 #: An unjudged worker (no monitor subscribes to its series) is reported after this long (s).
 UNJUDGED_WARN_S = 5.0
 #: s a worker must have been judged before its first trial: the graph shows a monitor's new
-#: subscription before the worker's publisher has matched it, and the series is volatile (a
-#: worker and its monitor started together lost the first run's series without this).
-JOIN_SETTLE_S = 1.0
+#: subscription before the worker's publisher has matched it and before the monitor's reader
+#: has matched the worker's writer, and the series is volatile (a worker and its monitor
+#: started together lost the first run's series without this; with 1 s, still 2 of 11 times in
+#: a fresh-clone CI / with both cores busy: the sim's own wait for its publisher's matches,
+#: gait_sim_node.sim_node.SERIES_MATCH_WAIT_S, cannot see the reader's side).
+JOIN_SETTLE_S = 3.0
 
 
 def parse_namespaces(values) -> tuple:

@@ -132,6 +132,10 @@ JOINT_STATES_QOS = SENSOR_QOS
 #: runs and publish verdicts again for trials already decided (the optimizer has counted them).
 #: (SERIES_DEPTH = 100, from gait_sim_node.qos.)
 FOOT_PRESSURE_SERIES_QOS = SERIES_QOS
+#: s a run's series waits, at most, for every subscriber the graph shows to have matched this
+#: publisher (volatile: a subscriber the graph lists but DDS has not matched yet would miss it;
+#: seen in CI with a monitor started together with the worker, 1 s after it was listed).
+SERIES_MATCH_WAIT_S = 5.0
 #: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
 DEFAULT_PUBLISH_RATE_HZ = 25.0
 #: /robot_gait: latched for late subscribers.
@@ -678,6 +682,16 @@ class SimNode(Node):
         return await run_in_thread(self, self._execute_blocking, goal_handle,
                                    name=f"trial:{goal_handle.request.trial_id}")
 
+    def _await_series_matches(self) -> None:
+        """Until the series publisher has matched every subscriber in the graph (or
+        SERIES_MATCH_WAIT_S): the graph cache learns of a new subscription before DDS matches it.
+        One cheap check once they agree (the steady state)."""
+        topic = self._series_pub.topic_name
+        deadline = time.monotonic() + SERIES_MATCH_WAIT_S
+        while (self._series_pub.get_subscription_count() < self.count_subscribers(topic)
+               and time.monotonic() < deadline and not self._shutting_down()):
+            time.sleep(0.01)
+
     def _execute_blocking(self, goal_handle):
         with self._trial_lock:        # one trial at a time per worker; later goals wait here
             return self._run_trial(goal_handle)
@@ -734,6 +748,7 @@ class SimNode(Node):
                 series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
                                            run_start=run_start, candidate_offset=candidate_offset)
                 self._sim_clock = _stamp_s(series.header.stamp)
+                self._await_series_matches()
                 self._series_pub.publish(series)
                 closed = series.last_in_trial
                 goal_handle.publish_feedback(ExecuteGait.Feedback(
