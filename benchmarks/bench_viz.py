@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     import bench_graph
     import gait_sim_node.sim_node as sim_node
     from gait_optimizer_node.experiment import load_problem
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
 
     problem, _ = load_problem([], 5)
     alphas = [np.full(len(problem.group_names), 0.02 * k) for k in range(args.evaluations)]

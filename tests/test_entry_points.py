@@ -31,7 +31,8 @@ NODES = {("gait_sim_node", "sim"), ("mocap_preprocessor_node", "preprocessor"),
          ("stability_monitor_node", "monitor"), ("gait_optimizer_node", "optimizer"), ("gait_optimizer_node", "graph")}
 TOOLS = {("gait_sim_node", "render"), ("mocap_preprocessor_node", "preprocess"), ("gait_optimizer_node", "optimize"),
          ("gait_optimizer_node", "replay"), ("gait_optimizer_node", "experiment"), ("gait_optimizer_node", "margin"),
-         ("gait_optimizer_node", "bag_info"), ("gait_optimizer_node", "calibrate")}
+         ("gait_optimizer_node", "bag_info"), ("gait_optimizer_node", "calibrate"),
+         ("gait_recorder", "replay"), ("gait_recorder", "bag_info")}
 #: what an entry module may import at module level
 LIGHT = {"__future__", "sys", "os", "gait_sim_node"}
 

@@ -34,8 +34,8 @@ def graph(ros_context, tmp_path):
 
 
 def test_hill_climbing_through_the_graph_records_and_replays(graph, wait_future):
-    from gait_optimizer_node.recording import deserialize, summarize
-    from gait_optimizer_node.replay import replay_bag
+    from gait_recorder.recording import deserialize, summarize
+    from gait_recorder.replay import replay_bag
     client_node, tmp_path = graph
     client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
     assert client.wait_for_server(timeout_sec=30.0)

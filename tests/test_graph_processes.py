@@ -42,7 +42,7 @@ def test_graph_as_processes_serves_a_goal_records_and_stops_cleanly(own_domain, 
     from rclpy.executors import SingleThreadedExecutor
 
     from gait_interfaces.action import OptimizeGait
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
 
     log = open(tmp_path / "graph.log", "w+")
     proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", "--processes", "--workers", "2", "--seed", "3",

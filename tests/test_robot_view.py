@@ -30,8 +30,8 @@ def test_robot_description_and_poses_live_and_in_the_bag(own_domain, ros_context
     from tf2_msgs.msg import TFMessage
 
     from gait_interfaces.action import ExecuteGait
-    from gait_optimizer_node.recorder_node import RunRecorder
-    from gait_optimizer_node.recording import deserialize, summarize
+    from gait_recorder.recorder_node import RunRecorder
+    from gait_recorder.recording import deserialize, summarize
     from gait_sim_node import model as model_mod
     from gait_sim_node.sim_node import SimNode, gait_to_trajectory
 

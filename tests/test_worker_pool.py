@@ -68,7 +68,7 @@ def _series_qos():
 
 def _trial_verdicts(bag_path, run_name):
     """{trial id: [repetition, ...]} of the run's /stability_verdict messages in the bag."""
-    from gait_optimizer_node.recording import deserialize
+    from gait_recorder.recording import deserialize
     out = {}
     for v in deserialize(bag_path, "/stability_verdict"):
         if v.trial_id.startswith(run_name + "/"):
@@ -164,7 +164,7 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
         assert len(judged) == res.evaluations, (len(judged), res.evaluations, sorted(verdicts))
         assert lost + "-r1" in judged and lost not in judged
         assert 0 in verdicts[lost], verdicts.get(lost)
-        from gait_optimizer_node.recording import summarize
+        from gait_recorder.recording import summarize
         topics = {t.name: t.count for t in summarize(res.bag_path).topics}
         assert topics.get("/sim1/foot_pressure_series", 0) >= 1, topics       # recorded before the kill
     finally:
@@ -199,8 +199,8 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
     from gait_interfaces.action import OptimizeGait
     from gait_optimizer_node.executors import GraphExecutors
     from gait_optimizer_node.optimizer_node import OptimizerNode
-    from gait_optimizer_node.recorder_node import RunRecorder
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recorder_node import RunRecorder
+    from gait_recorder.recording import summarize
     from mocap_preprocessor_node.preprocessor_node import PreprocessorNode
     from stability_monitor_node.monitor_node import StabilityMonitor
 
@@ -274,7 +274,7 @@ def test_ctrl_c_during_a_goal_stops_the_graph_cleanly(own_domain, ros_context, t
     from rclpy.executors import SingleThreadedExecutor
 
     from gait_interfaces.action import OptimizeGait
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
 
     log = open(tmp_path / "graph.log", "w+")
     proc = subprocess.Popen([ROS2, "run", "gait_optimizer_node", "graph", layout, "--workers", "1",
@@ -329,7 +329,7 @@ def test_a_destroyed_optimizer_leaves_the_graph(own_domain, ros_context):
     from rclpy.context import Context
 
     from gait_optimizer_node.optimizer_node import OptimizerNode
-    from gait_optimizer_node.recorder_node import RunRecorder
+    from gait_recorder.recorder_node import RunRecorder
 
     recorder = RunRecorder(context=ros_context)
     node = OptimizerNode(recorder=recorder, context=ros_context)

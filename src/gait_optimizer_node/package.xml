@@ -3,7 +3,7 @@
 <package format="3">
   <name>gait_optimizer_node</name>
   <version>0.1.0</version>
-  <description>The four gait optimisers of Wehner and Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, recording and replay.</description>
+  <description>The four gait optimisers of Wehner and Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, the graph launcher and the offline studies.</description>
   <maintainer email="maintainers@gait-optimizer.org">Gait optimizer maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,8 +13,9 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>gait_interfaces</exec_depend>
-  <!-- the recorder records /tf: the system tf2_msgs, or vendor/tf2_msgs built by setup.sh -->
-  <exec_depend>tf2_msgs</exec_depend>
+  <!-- the run recorder (the optimizer records each run through it), and the replay / bag_info
+       executables kept under this package's name -->
+  <exec_depend>gait_recorder</exec_depend>
   <!-- the simulator's trial runner, balance filter and spin helpers, the human reference, the verdict
        functions (the optimisers, experiment, margin, calibrate) -->
   <exec_depend>gait_sim_node</exec_depend>

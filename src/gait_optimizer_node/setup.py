@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer='Gait optimizer maintainers',
     maintainer_email='maintainers@gait-optimizer.org',
-    description='The four gait optimisers of Wehner and Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, recording and replay.',
+    description='The four gait optimisers of Wehner and Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, the graph launcher and the offline studies.',
     license='Apache-2.0',
     entry_points={
         # light entry modules: Ctrl-C is handled before the heavy imports (gait_sim_node.spin.launch)

@@ -1,1 +1,1 @@
-"""The four gait optimisers of Wehner & Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, recording and replay."""
+"""The four gait optimisers of Wehner & Bennewitz (2011) plus CMA-ES, the OptimizeGait action server, the optimize client, the graph launcher and the offline studies."""

@@ -27,8 +27,9 @@ def optimize() -> int:
 
 
 def replay() -> int:
-    """``ros2 run gait_optimizer_node replay``: :func:`gait_optimizer_node.replay.main`."""
-    return launch_cli("gait_optimizer_node.replay:main", "replay")
+    """``ros2 run gait_optimizer_node replay`` (DESIGN.md's name; also ``ros2 run gait_recorder
+    replay``): :func:`gait_recorder.replay.main`."""
+    return launch_cli("gait_recorder.replay:main", "replay")
 
 
 def experiment() -> int:
@@ -42,8 +43,9 @@ def margin() -> int:
 
 
 def bag_info() -> int:
-    """``ros2 run gait_optimizer_node bag_info``: :func:`gait_optimizer_node.bag_info.main`."""
-    return launch_cli("gait_optimizer_node.bag_info:main", "bag_info")
+    """``ros2 run gait_optimizer_node bag_info`` (also ``ros2 run gait_recorder bag_info``):
+    :func:`gait_recorder.bag_info.main`."""
+    return launch_cli("gait_recorder.bag_info:main", "bag_info")
 
 
 def calibrate() -> int:

@@ -180,7 +180,7 @@ def make_nodes(args, context=None, only=None) -> list:
     from rclpy.parameter import Parameter
 
     from gait_optimizer_node.optimizer_node import OptimizerNode
-    from gait_optimizer_node.recorder_node import RunRecorder
+    from gait_recorder.recorder_node import RunRecorder
     from gait_sim_node.sim_node import SimNode
     from mocap_preprocessor_node.preprocessor_node import PreprocessorNode
     from stability_monitor_node.monitor_node import StabilityMonitor

@@ -60,7 +60,7 @@ from gait_optimizer_node.executors import GraphExecutors
 from gait_optimizer_node.goals import GoalError, resolve_goal
 from gait_optimizer_node.optimizers import OptimizationCancelled
 from gait_optimizer_node.problem import Evaluation
-from gait_optimizer_node.recorder_node import RunRecorder
+from gait_recorder.recorder_node import RunRecorder
 from gait_optimizer_node.references import HUMAN_TOPIC, ROBOT_TOPIC, ReferenceState
 from gait_optimizer_node.run import OptimizationRun, end_goal
 

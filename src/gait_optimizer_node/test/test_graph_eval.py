@@ -67,7 +67,7 @@ def test_graph_and_offline_evaluators_agree_and_the_graph_stops(own_domain, doma
     from gait_optimizer_node.experiment import load_problem
     from gait_optimizer_node.graph_eval import GraphEvaluator
     from gait_optimizer_node.local_eval import LocalEvaluator
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
 
     problem, gait = load_problem([], 5, "none")
     g = len(problem.group_names)
@@ -115,7 +115,7 @@ def test_experiment_through_the_graph_writes_its_results(own_domain, domain_befo
 
 
 def test_ctrl_c_stops_the_experiment_and_its_graph(own_domain, domain_before, tmp_path):
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
     out = tmp_path / "exp"
     proc = subprocess.Popen(_experiment_command(
         "--graph", "--restarts", "5", "--methods", "hill_climbing", "--max-evaluations", "50",

@@ -8,8 +8,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
 from gait_interfaces.msg import FootPressure, StabilityVerdict
-from gait_optimizer_node.recording import BAG_FORMATS, BagRecorder
-from gait_optimizer_node.replay import replay_bag
+from gait_recorder.recording import BAG_FORMATS, BagRecorder
+from gait_recorder.replay import replay_bag
 
 
 def _bag(path, storage, n=20, step_ns=10_000_000):

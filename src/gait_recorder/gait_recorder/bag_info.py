@@ -15,7 +15,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-recover", action="store_true",
                    help="do not recover a bag whose recording was killed (no metadata.yaml); report it instead")
     args = p.parse_args(argv)
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
     try:
         summary = summarize(args.bag, recover_killed=not args.no_recover)
     except Exception as exc:  # rosbags raises several error types: report them all the same way

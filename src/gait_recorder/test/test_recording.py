@@ -11,7 +11,7 @@ import yaml
 from rclpy.serialization import deserialize_message, serialize_message
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, StabilityVerdict
-from gait_optimizer_node.recording import (BAG_FORMATS, BagBusyError, BagRecorder, check_bag_format, deserialize,
+from gait_recorder.recording import (BAG_FORMATS, BagBusyError, BagRecorder, check_bag_format, deserialize,
                                            iter_messages, needs_recovery, recover, storage_files, summarize)
 
 
@@ -154,7 +154,7 @@ WRITER = textwrap.dedent("""
     import signal, sys, time
     from rclpy.serialization import serialize_message
     from gait_interfaces.msg import FootPressure, StabilityVerdict
-    from gait_optimizer_node.recording import BagRecorder
+    from gait_recorder.recording import BagRecorder
     # As the graph's nodes do (gait_optimizer_node.graph.init_ros): a signal ends the loop,
     # then the recording is closed in order.
     stop = []
@@ -225,7 +225,7 @@ def test_sqlite3_bag_after_kill_opens(tmp_path):
 
 
 def test_bag_info_command(tmp_path, capsys):
-    from gait_optimizer_node.bag_info import main
+    from gait_recorder.bag_info import main
     assert main([str(tmp_path / "missing")]) == 1
     assert "cannot read bag" in capsys.readouterr().err
     path = _write_sample_bag(tmp_path / "bag")

@@ -6,8 +6,8 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from gait_interfaces.msg import FootPressure, StabilityVerdict
-from gait_optimizer_node.recorder_node import EVENT_QOS, RunRecorder
-from gait_optimizer_node.recording import deserialize, summarize
+from gait_recorder.recorder_node import EVENT_QOS, RunRecorder
+from gait_recorder.recording import deserialize, summarize
 
 
 def test_streams_are_drained_into_the_bag_in_order(ros_context, spin, tmp_path):
@@ -50,7 +50,7 @@ def test_bag_format_parameter(ros_context, tmp_path):
     import pytest
     from rclpy.parameter import Parameter
 
-    from gait_optimizer_node.recording import storage_files
+    from gait_recorder.recording import storage_files
     rec = RunRecorder(context=ros_context)
     try:
         assert rec.bag_format == "mcap"

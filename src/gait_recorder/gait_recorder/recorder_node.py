@@ -7,7 +7,7 @@ Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressu
 latched ``<ns>/robot_description`` (the URDF) and to ``/tf`` (the workers' link poses, a stream
 drained like the others); while a recording is open (``start(path)`` ..
 ``stop()``, called by the optimizer node in the same process) every message goes to a
-:class:`~gait_optimizer_node.recording.BagRecorder`. The latched topics' latest
+:class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
 messages are written when a recording starts, so every bag is self-contained (a bag opened in
 Foxglove has the URDF from its first moment). ``tf2_msgs/msg/TFMessage`` and
 ``std_msgs/msg/String`` are in rosbags' Jazzy typestore, so they need no registration (the
@@ -74,7 +74,7 @@ class RunRecorder(Node):
             read_only=True, description="simulator worker namespaces whose topics are recorded"))
         self.declare_parameter("record_joint_states", True, ParameterDescriptor(
             read_only=True, description="record <ns>/joint_states (the largest stream) too"))
-        from gait_optimizer_node.recording import BAG_FORMATS, DEFAULT_BAG_FORMAT, check_bag_format
+        from gait_recorder.recording import BAG_FORMATS, DEFAULT_BAG_FORMAT, check_bag_format
         self.declare_parameter("bag_format", DEFAULT_BAG_FORMAT, ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             description="storage of the next recording: mcap (Jazzy's default; a killed run keeps every "
@@ -115,7 +115,7 @@ class RunRecorder(Node):
 
     @staticmethod
     def _check_parameters(params) -> SetParametersResult:
-        from gait_optimizer_node.recording import check_bag_format
+        from gait_recorder.recording import check_bag_format
         for p in params:
             if p.name == "bag_format":
                 try:
@@ -175,7 +175,7 @@ class RunRecorder(Node):
     def start(self, path: str | pathlib.Path) -> pathlib.Path:
         """Open a new bag at ``path`` (must not exist) in the ``bag_format`` storage and start
         writing into it."""
-        from gait_optimizer_node.recording import BagRecorder
+        from gait_recorder.recording import BagRecorder
         self.stop()
         self.drain_streams()            # stream samples from before the recording are not its own
         recorder = BagRecorder(path, storage=self.bag_format)

@@ -30,7 +30,7 @@ def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
     so this may run in any thread.
     """
     from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS
-    from gait_optimizer_node.recording import LATCHED_TOPIC_SUFFIXES, iter_messages, summarize
+    from gait_recorder.recording import LATCHED_TOPIC_SUFFIXES, iter_messages, summarize
 
     if rate < 0:
         raise ValueError(f"rate must be >= 0, got {rate}")
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
     parser.add_argument("--topics", nargs="*", default=None, help="only these topics (default: all)")
     parser.add_argument("--wait", type=float, default=2.0, help="seconds to wait for subscribers before starting")
     args = parser.parse_args(remove_ros_args(sys.argv if argv is None else ["replay", *argv])[1:])
-    from gait_optimizer_node.recording import summarize
+    from gait_recorder.recording import summarize
     try:
         summary = summarize(args.bag)
     except Exception as exc:
