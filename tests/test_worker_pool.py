@@ -5,7 +5,7 @@
   run's summary.txt say so, and the bag opens with every verdict (a trial verdict for each of the
   result's evaluations, and the per-run verdicts of the lost trial's finished run).
 - A worker started after the optimizer (in a namespace nobody listed) is discovered and used.
-- The ``sim_namespaces`` patterns (plain Python).
+- The stall timeout (plain Python; the ``sim_namespaces`` patterns: gait_sim_node/test/test_namespaces.py).
 
 Every test that starts processes runs in a ROS domain of its own (``own_domain``).
 """
@@ -24,20 +24,6 @@ needs_ros2 = pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH: run ./set
 
 
 # ---- plain Python ---------------------------------------------------------------------------
-def test_namespace_patterns():
-    from gait_optimizer_node.worker_pool import explicit, matches, parse_namespaces
-    assert parse_namespaces([]) == ("*",) and parse_namespaces(None) == ("*",)
-    assert parse_namespaces(["", "/sim0/", " /lab* "]) == ("", "/sim0", "/lab*")
-    with pytest.raises(ValueError, match="duplicates"):
-        parse_namespaces(["", "/"])
-    with pytest.raises(ValueError, match="neither a namespace"):
-        parse_namespaces(["sim0"])
-    patterns = parse_namespaces(["/sim*", ""])
-    assert matches("/sim3", patterns) and matches("", patterns) and not matches("/lab/w1", patterns)
-    assert matches("/lab/w1", ("*",)) and matches("", ("*",))
-    assert explicit(("*", "/sim0", "")) == ["/sim0", ""]
-
-
 def test_stall_timeout_follows_the_runs():
     from gait_optimizer_node import worker_pool as wp
     pool = wp.WorkerPool.__new__(wp.WorkerPool)
@@ -187,11 +173,11 @@ def test_a_killed_worker_has_its_trial_redispatched(own_domain, ros_context, tmp
 @pytest.mark.slow
 @needs_ros2
 def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, tmp_path, wait_future):
-    """No worker when the goal arrives: the optimizer (``sim_namespaces`` default: every
-    namespace) waits. Then the README's multi-host recipe: a worker in ``/lab7`` and a stability
-    monitor of its own for it (the graph's monitor judges the root namespace only), as another
-    host would start them. The optimizer discovers the worker and runs the whole optimisation
-    on it (the recorder is told to record /lab7's series too, to count them)."""
+    """No worker when the goal arrives: the optimizer, the monitor and the recorder
+    (``sim_namespaces`` default: every namespace, gait_sim_node.namespaces) wait. Then the
+    README's multi-host recipe: a worker in ``/lab7``, as another host would start it, and
+    nothing else. The monitor and the recorder find its series topic, the optimizer finds its
+    action server and runs the whole optimisation on it, every run judged and recorded."""
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.parameter import Parameter
@@ -205,14 +191,13 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
     from stability_monitor_node.monitor_node import StabilityMonitor
 
     ctx = {"context": ros_context}
-    watched = [Parameter("sim_namespaces", value=["/lab7"])]
-    recorder = RunRecorder(parameter_overrides=watched, **ctx)
+    recorder = RunRecorder(**ctx)
     nodes = [PreprocessorNode(**ctx), StabilityMonitor(**ctx), recorder,
              OptimizerNode(recorder=recorder, parameter_overrides=[
                  Parameter("bag_dir", value=str(tmp_path / "bags")), Parameter("worker_wait_s", value=90.0)], **ctx)]
     client_node = rclpy.create_node("late_worker_test", context=ros_context)
     runner = GraphExecutors(nodes + [client_node]).start()
-    worker = monitor = None
+    worker = None
     log = open(tmp_path / "worker.log", "w+")
     client = ActionClient(client_node, OptimizeGait, "/optimize_gait")
     try:
@@ -227,9 +212,6 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
         worker = subprocess.Popen([ROS2, "run", "gait_sim_node", "sim", "--ros-args", "-r", "__ns:=/lab7",
                                    "-p", "publish_rate:=0.0"], stdout=log, stderr=subprocess.STDOUT,
                                   start_new_session=True)
-        monitor = subprocess.Popen([ROS2, "run", "stability_monitor_node", "monitor", "--ros-args",
-                                    "-r", "__node:=stability_monitor_lab7", "-p", "sim_namespaces:=[/lab7]"],
-                                   stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         wrapped = wait_future(handle.get_result_async(), 150)
         assert wrapped.status == 4, wrapped.result.message
         res = wrapped.result
@@ -247,16 +229,14 @@ def test_a_worker_started_after_the_optimizer_is_used(own_domain, ros_context, t
     finally:
         client.destroy()
         runner.shutdown()
-        for p in (worker, monitor):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in (worker, monitor):
-            if p is not None:
-                try:
-                    p.wait(timeout=15)
-                except subprocess.TimeoutExpired:
-                    pass
-            _kill_group(p)
+        if worker is not None:
+            if worker.poll() is None:
+                worker.send_signal(signal.SIGINT)
+            try:
+                worker.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                pass
+            _kill_group(worker)
         log.close()
 
 

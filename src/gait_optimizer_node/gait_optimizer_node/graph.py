@@ -98,8 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "<ns>/robot_description: what RViz2 / Foxglove draw); 0 = off")
     p.add_argument("--external-workers", nargs="*", default=[], metavar="NS",
                    help="namespaces or patterns ('/sim2', '/lab*', '*') of sim workers started outside the "
-                        "graph (e.g. on another host) that the optimizer uses too, as it discovers them; each "
-                        "needs a stability monitor that judges it (README: Worker pool)")
+                        "graph (e.g. on another host): the graph's monitor judges them, its recorder records "
+                        "them and the optimizer uses them, as they appear (README: Worker pool)")
     p.add_argument("--bag-format", default=None, choices=("mcap", "sqlite3"),
                    help="storage of the recorder's bags (its bag_format parameter); default: the "
                         "recorder's, mcap, or --ros-args -p bag_format:=...")
@@ -146,15 +146,18 @@ def node_specs(args) -> list:
     specs.append(NodeSpec("mocap_preprocessor", "mocap_preprocessor_node", "preprocessor", "", {
         "format": str(args.format), "cycles": int(args.cycles),
         "input_files": [str(f) for f in args.reference] or [""]}))
+    # one sim_namespaces list for the monitor, the recorder and the optimizer (namespaces and
+    # patterns alike, gait_sim_node.namespaces): an external worker is judged, recorded and used
+    external = [ns for ns in getattr(args, "external_workers", None) or [] if ns not in namespaces]
+    watched = list(namespaces) + external
     specs.append(NodeSpec("stability_monitor", "stability_monitor_node", "monitor", "", {
-        "threshold": float(args.threshold), "sim_namespaces": list(namespaces)}))
-    recorder = {"sim_namespaces": list(namespaces)}
+        "threshold": float(args.threshold), "sim_namespaces": watched}))
+    recorder = {"sim_namespaces": watched}
     if getattr(args, "bag_format", None):
         recorder["bag_format"] = str(args.bag_format)
-    specs.append(NodeSpec("run_recorder", "gait_optimizer_node", None, "", recorder, host="gait_optimizer"))
-    external = [ns for ns in getattr(args, "external_workers", None) or [] if ns not in namespaces]
+    specs.append(NodeSpec("run_recorder", "gait_recorder", None, "", recorder, host="gait_optimizer"))
     specs.append(NodeSpec("gait_optimizer", "gait_optimizer_node", "optimizer", "", {
-        "sim_namespaces": list(namespaces) + external, "bag_dir": str(args.bag_dir)}))
+        "sim_namespaces": watched, "bag_dir": str(args.bag_dir)}))
     return specs
 
 

@@ -116,10 +116,9 @@ class OptimizerNode(Node):
         self._expected_trials: set[str] = set()   # trial ids evaluate_gaits is waiting for
         self._busy = False
         if recorder is None:
-            # records the listed namespaces' topics (the recorder takes no patterns; verdicts and
-            # progress, which are global, are recorded whatever the workers)
+            # records the topics of the workers this node may use (the same patterns)
             recorder = RunRecorder(context=self.context, parameter_overrides=[
-                Parameter("sim_namespaces", value=worker_pool.explicit(self._patterns) or [""])])
+                Parameter("sim_namespaces", value=list(self._patterns))])
         self.recorder = recorder
         self.pool = worker_pool.WorkerPool(
             self, self._patterns, callback_group=self._cb,

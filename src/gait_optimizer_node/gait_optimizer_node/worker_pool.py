@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import fnmatch
 import threading
 import time
 from typing import Callable, Optional
@@ -41,6 +40,8 @@ from typing import Callable, Optional
 from action_msgs.msg import GoalStatus
 
 from gait_optimizer_node.optimizers import OptimizationCancelled
+# the one meaning of sim_namespaces (shared with the monitor and the recorder); re-exported
+from gait_sim_node.namespaces import explicit, is_pattern, label, matches, parse_namespaces  # noqa: F401
 
 EXECUTE_GAIT_TYPE = "gait_interfaces/action/ExecuteGait"
 ACTION_NAME = "execute_gait"
@@ -64,42 +65,6 @@ UNJUDGED_WARN_S = 5.0
 #: a fresh-clone CI / with both cores busy: the sim's own wait for its publisher's matches,
 #: gait_sim_node.sim_node.SERIES_MATCH_WAIT_S, cannot see the reader's side).
 JOIN_SETTLE_S = 3.0
-
-
-def parse_namespaces(values) -> tuple:
-    """The ``sim_namespaces`` entries, normalised (trailing ``/`` stripped, ``"/"`` = ``""``,
-    the root). Empty = ``("*",)``. ValueError for duplicates or an entry that is neither a
-    namespace (``""`` or ``/...``) nor a pattern."""
-    out = []
-    for v in list(values or []):
-        if not isinstance(v, str):
-            raise ValueError(f"sim_namespaces: not a string: {v!r}")
-        v = v.strip()
-        v = v.rstrip("/") if v not in ("", "*") else v
-        if v and not (v.startswith("/") or is_pattern(v)):
-            raise ValueError(f"sim_namespaces: {v!r} is neither a namespace ('', '/sim0') nor a pattern ('*', '/sim*')")
-        out.append(v)
-    if len(set(out)) != len(out):
-        raise ValueError(f"sim_namespaces has duplicates: {list(values)}")
-    return tuple(out) or ("*",)
-
-
-def is_pattern(text: str) -> bool:
-    return any(c in text for c in "*?[")
-
-
-def matches(namespace: str, patterns) -> bool:
-    """True if ``namespace`` (``""`` = root) is one of ``patterns`` or matches one."""
-    return any(namespace == p or (is_pattern(p) and fnmatch.fnmatchcase(namespace, p)) for p in patterns)
-
-
-def explicit(patterns) -> list:
-    """The entries of ``patterns`` that name one namespace (no wildcard)."""
-    return [p for p in patterns if not is_pattern(p)]
-
-
-def label(namespace: str) -> str:
-    return namespace or "/"
 
 
 def discover(node) -> dict:

@@ -1,6 +1,7 @@
 """``run_recorder``: records the graph's topics into the bag of the optimisation in progress.
 
-Subscribes (serialized, no deserialization) to every worker's ``<ns>/foot_pressure_series``
+Subscribes (serialized, no deserialization) to every worker's (``sim_namespaces``: namespaces or
+patterns, default ``["*"]``, matched at run time, :mod:`gait_sim_node.namespaces`) ``<ns>/foot_pressure_series``
 (one message per run: the run's whole pressure series, reliable), ``<ns>/foot_pressure`` and
 ``<ns>/joint_states`` (the decimated sensor-data streams), to ``/stability_verdict``, ``/optimization_progress`` and the latched
 ``/robot_gait`` and ``/human_reference``, and, for viewers (RViz2, Foxglove), to every worker's
@@ -44,6 +45,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
+from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, label, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS, SERIES_QOS
 
 try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
@@ -70,8 +72,10 @@ STREAM_DRAIN_PERIOD_S = 0.05
 class RunRecorder(Node):
     def __init__(self, **kwargs):
         super().__init__("run_recorder", **kwargs)
-        self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
-            read_only=True, description="simulator worker namespaces whose topics are recorded"))
+        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description="simulator workers whose topics are recorded: namespaces ('' = root, '/sim0') "
+                        "or fnmatch patterns ('*', '/sim*') matched at run time; [] = ['*']"))
         self.declare_parameter("record_joint_states", True, ParameterDescriptor(
             read_only=True, description="record <ns>/joint_states (the largest stream) too"))
         from gait_recorder.recording import BAG_FORMATS, DEFAULT_BAG_FORMAT, check_bag_format
@@ -82,36 +86,50 @@ class RunRecorder(Node):
             additional_constraints=f"one of: {', '.join(BAG_FORMATS)}"))
         check_bag_format(self.get_parameter("bag_format").value)   # an override outside the choices: refused
         self.add_on_set_parameters_callback(self._check_parameters)
-        namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
+        patterns = parse_namespaces(self.get_parameter("sim_namespaces").value)   # ValueError names the entry
         self._lock = threading.Lock()
         self._recorder = None
         self._latched: dict[str, tuple[str, bytes]] = {}     # topic -> (type, latest message)
-        topics = [("/stability_verdict", StabilityVerdict, EVENT_QOS),
-                  ("/optimization_progress", OptimizationProgress, EVENT_QOS),
-                  ("/robot_gait", JointTrajectory, LATCHED_QOS),
-                  ("/human_reference", JointTrajectory, LATCHED_QOS)]
-        streams = []
-        for ns in namespaces:
-            topics.append((f"{ns}/foot_pressure_series", FootPressureSeries, SERIES_QOS))
-            topics.append((f"{ns}/robot_description", String, LATCHED_QOS))
-            streams.append((f"{ns}/foot_pressure", FootPressure, STREAM_QOS))
-            if self.get_parameter("record_joint_states").value:
-                streams.append((f"{ns}/joint_states", JointState, STREAM_QOS))
-        if TFMessage is not None:
-            # one /tf for every worker (their frames carry the worker's prefix, e.g. sim1/chest)
-            streams.append(("/tf", TFMessage, STREAM_QOS))
-        self._latched_topics = frozenset(t for t, _, qos in topics if qos is LATCHED_QOS)
-        for topic, cls, qos in topics:
-            self.create_subscription(cls, topic, lambda data, t=topic, ty=_type_name(cls): self._on_message(t, ty, data),
-                                     qos, raw=True)
+        self._latched_topics: set = set()
+        self.recorded_topics: list = []
         # the streams: subscriptions of a helper node that is never spun, drained by a timer
         self._stream_node = Node(f"{self.get_name()}_streams", context=self.context,
                                  start_parameter_services=False)
         self._drain_lock = threading.Lock()
-        self._streams = [(self._stream_node.create_subscription(cls, topic, _never_called, qos, raw=True),
-                          topic, _type_name(cls)) for topic, cls, qos in streams]
+        self._streams: list = []
+        for topic, cls, qos in [("/stability_verdict", StabilityVerdict, EVENT_QOS),
+                                ("/optimization_progress", OptimizationProgress, EVENT_QOS),
+                                ("/robot_gait", JointTrajectory, LATCHED_QOS),
+                                ("/human_reference", JointTrajectory, LATCHED_QOS)]:
+            self._subscribe(topic, cls, qos)
+        if TFMessage is not None:
+            # one /tf for every worker (their frames carry the worker's prefix, e.g. sim1/chest)
+            self._subscribe_stream("/tf", TFMessage)
+        self.watcher = SeriesWatcher(self, patterns, self._record_namespace)
         self.create_timer(STREAM_DRAIN_PERIOD_S, self.drain_streams)
-        self.recorded_topics = [t for t, _, _ in topics] + [t for t, _, _ in streams]
+
+    def _subscribe(self, topic: str, cls, qos) -> None:
+        if qos is LATCHED_QOS:
+            self._latched_topics.add(topic)
+        self.create_subscription(cls, topic, lambda data, t=topic, ty=_type_name(cls): self._on_message(t, ty, data),
+                                 qos, raw=True)
+        self.recorded_topics.append(topic)
+
+    def _subscribe_stream(self, topic: str, cls) -> None:
+        with self._drain_lock:
+            self._streams.append((self._stream_node.create_subscription(cls, topic, _never_called, STREAM_QOS, raw=True),
+                                  topic, _type_name(cls)))
+        self.recorded_topics.append(topic)
+
+    def _record_namespace(self, ns: str) -> None:
+        """A worker's topics (SeriesWatcher: once per namespace, listed or found at run time)."""
+        self._subscribe(f"{ns}/{SERIES_TOPIC}", FootPressureSeries, SERIES_QOS)
+        self._subscribe(f"{ns}/robot_description", String, LATCHED_QOS)
+        self._subscribe_stream(f"{ns}/foot_pressure", FootPressure)
+        if self.get_parameter("record_joint_states").value:
+            self._subscribe_stream(f"{ns}/joint_states", JointState)
+        if getattr(self, "watcher", None) is not None:      # found at run time, not listed
+            self.get_logger().info(f"recording {label(ns)} too: {ns}/{SERIES_TOPIC} appeared")
 
     @staticmethod
     def _check_parameters(params) -> SetParametersResult:

@@ -11,7 +11,9 @@ from gait_recorder.recording import deserialize, summarize
 
 
 def test_streams_are_drained_into_the_bag_in_order(ros_context, spin, tmp_path):
-    rec = RunRecorder(context=ros_context)
+    from rclpy.parameter import Parameter
+    # the root namespace listed: no series publisher here for a pattern to find it by
+    rec = RunRecorder(context=ros_context, parameter_overrides=[Parameter("sim_namespaces", value=[""])])
     src = rclpy.create_node("stream_source", context=ros_context)
     fp_pub = src.create_publisher(FootPressure, "/foot_pressure", qos_profile_sensor_data)
     js_pub = src.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)

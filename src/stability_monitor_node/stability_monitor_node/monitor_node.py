@@ -1,7 +1,9 @@
 """``ros2 run stability_monitor_node monitor``: the stability monitor node ``stability_monitor``.
 
-Subscribes, for every simulator worker namespace ``ns`` in the parameter ``sim_namespaces``
-(default ``[""]``, i.e. the root topics), to ``<ns>/foot_pressure_series``
+Subscribes, for every simulator worker namespace ``ns`` that the parameter ``sim_namespaces``
+admits (default ``["*"]``: every namespace, found at run time, so a worker started later or on
+another host is judged too; namespaces and fnmatch patterns as in :mod:`gait_sim_node.namespaces`),
+to ``<ns>/foot_pressure_series``
 (gait_interfaces/FootPressureSeries): one message per completed run with the run's whole
 candidate-phase pressure series, its fall outcome and the trial boundaries (``runs_in_trial``,
 ``last_in_trial``; protocol in FootPressureSeries.msg and :mod:`stability_monitor_node.series`).
@@ -25,7 +27,7 @@ Parameters (validated; invalid values are rejected with a reason):
 - ``threshold`` (double, 0.5, > 0): g; changeable at run time, applies to runs judged afterwards.
 - ``cycles`` (int, 5, >= 1): Eq. 2's n for a series that carries ``n_cycles == 0``
   (gait_sim_node always sends the candidate cycles executed, which the offline path uses too).
-- ``sim_namespaces`` (string[], [""]), ``queue_depth`` (int, 100, >= 10): read-only.
+- ``sim_namespaces`` (string[], ["*"]), ``queue_depth`` (int, 100, >= 10): read-only.
 """
 from __future__ import annotations
 
@@ -39,6 +41,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
+from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, label, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, SERIES_DEPTH, series_qos  # noqa: F401  (series_qos: this module's API)
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
 from stability_monitor_node.series import (RunSeries, TrialBook, VerdictEvent, series_from_columns,
@@ -80,32 +83,37 @@ class StabilityMonitor(Node):
             description="gait cycles (double steps) of a run's candidate phase, for series that do "
                         "not carry n_cycles (gait_sim_node always does)",
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
-        self.declare_parameter("sim_namespaces", [""], ParameterDescriptor(
+        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description="namespaces of the simulator workers whose foot_pressure_series to judge"))
+            description="simulator workers whose foot_pressure_series to judge: namespaces ('' = root, "
+                        "'/sim0') or fnmatch patterns ('*', '/sim*') matched at run time; [] = ['*']"))
         self.declare_parameter("queue_depth", DEFAULT_SERIES_DEPTH, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description="keep-last depth of the reliable foot_pressure_series subscriptions (runs)",
             integer_range=[IntegerRange(from_value=10, to_value=1_000_000, step=1)]))
         threshold = float(self.get_parameter("threshold").value)
-        cycles = int(self.get_parameter("cycles").value)
-        namespaces = [ns.rstrip("/") for ns in (self.get_parameter("sim_namespaces").value or [""])]
-        if len(set(namespaces)) != len(namespaces):
-            raise ValueError(f"sim_namespaces has duplicates: {namespaces}")
+        patterns = parse_namespaces(self.get_parameter("sim_namespaces").value)   # ValueError names the entry
         depth = int(self.get_parameter("queue_depth").value)
 
         self._books: dict[str, TrialBook] = {}
         self._pub = self.create_publisher(StabilityVerdict, "/stability_verdict", VERDICT_QOS)
-        qos = series_qos(depth)
-        for ns in namespaces:
-            self._books[ns] = TrialBook(n_cycles=cycles, threshold=threshold)
-            self.create_subscription(FootPressureSeries, f"{ns}/foot_pressure_series",
-                                     lambda m, ns=ns: self._on_series(ns, m), qos)
+        self._series_qos = series_qos(depth)
         self.verdicts_published = 0
         self.series_refused = 0         # malformed series (logged; counted unstable)
+        self.watcher = SeriesWatcher(self, patterns, self._judge_namespace)
         self.get_logger().info(
-            f"judging {[f'{ns}/foot_pressure_series' for ns in namespaces]}: g={threshold:g}, "
-            f"queue depth {depth}")
+            f"judging {[f'{p}/{SERIES_TOPIC}' for p in patterns]} (patterns matched at run time): "
+            f"g={threshold:g}, queue depth {depth}")
+
+    def _judge_namespace(self, ns: str) -> None:
+        """Subscribe to a worker's series (SeriesWatcher: once per namespace)."""
+        # the parameters' current values (a set_parameters since start-up applies to new books too)
+        self._books[ns] = TrialBook(n_cycles=int(self.get_parameter("cycles").value),
+                                    threshold=float(self.get_parameter("threshold").value))
+        self.create_subscription(FootPressureSeries, f"{ns}/{SERIES_TOPIC}",
+                                 lambda m, ns=ns: self._on_series(ns, m), self._series_qos)
+        if getattr(self, "watcher", None) is not None:      # found at run time, not listed
+            self.get_logger().info(f"judging {label(ns)} too: {ns}/{SERIES_TOPIC} appeared")
 
     # ---- parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -134,7 +142,7 @@ class StabilityMonitor(Node):
     # ---- topics -------------------------------------------------------------------------
     def _on_series(self, ns: str, msg: FootPressureSeries) -> None:
         """One run's series (or a trial close): publish the verdicts it completes."""
-        topic = f"{ns}/foot_pressure_series"
+        topic = f"{ns}/{SERIES_TOPIC}"
         what = f"{topic}: series of {msg.trial_id!r} run {msg.repetition}"
         try:
             series, problem = series_from_msg(msg)

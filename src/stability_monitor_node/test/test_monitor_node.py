@@ -191,3 +191,43 @@ def test_series_with_nan_or_mismatched_lengths_is_refused_and_monitor_stays_up(h
     h.publish(streams.trial_series("after", ["regular"], rng))
     assert h.wait_for(6)
     assert [(v.trial_id, v.stable) for v in h.verdicts[4:]] == [("after", True), ("after", True)]
+
+
+def test_a_worker_namespace_matching_a_pattern_is_judged_once_it_appears(ros_context, spin, streams):
+    """sim_namespaces ["/lab*"]: nothing is subscribed at start-up; a worker's series publisher
+    that appears later in /lab3 is found (gait_sim_node.namespaces.SeriesWatcher) and its runs
+    judged, while /other's series (no match) are not."""
+    monitor = StabilityMonitor(context=ros_context, parameter_overrides=[Parameter("sim_namespaces", value=["/lab*"])])
+    sim = rclpy.create_node("late_fake_sim", context=ros_context)
+    verdicts = []
+    sim.create_subscription(StabilityVerdict, "/stability_verdict", verdicts.append,
+                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(monitor)
+    executor.add_node(sim)
+    try:
+        spin(executor, lambda: False, 1.0)
+        assert monitor.watcher.namespaces == [] and monitor.count_subscribers("/lab3/foot_pressure_series") == 0
+        lab = sim.create_publisher(FootPressureSeries, "/lab3/foot_pressure_series", series_qos())
+        other = sim.create_publisher(FootPressureSeries, "/other/foot_pressure_series", series_qos())
+        assert spin(executor, lambda: lab.get_subscription_count() >= 1
+                    and sim.count_subscribers("/stability_verdict") >= 1, 10.0), monitor.watcher.namespaces
+        spin(executor, lambda: False, 0.5)      # the reader's side of the match, the verdict reader
+        assert monitor.watcher.namespaces == ["/lab3"] and other.get_subscription_count() == 0
+        series = streams.trial_series("late", ["regular", "regular"], np.random.default_rng(1))
+        for s in series:
+            other.publish(to_msg(s))
+            lab.publish(to_msg(s))
+        assert spin(executor, lambda: len(verdicts) >= 3, 15.0), verdicts
+        spin(executor, lambda: False, 0.3)
+        assert [(v.trial_id, v.repetition, v.stable) for v in verdicts] == [
+            ("late", 0, True), ("late", 1, True), ("late", -1, True)]
+    finally:
+        executor.shutdown()
+        monitor.destroy_node()
+        sim.destroy_node()
+
+
+def test_an_entry_that_is_neither_a_namespace_nor_a_pattern_is_refused(ros_context):
+    with pytest.raises(ValueError, match="neither a namespace"):
+        StabilityMonitor(context=ros_context, parameter_overrides=[Parameter("sim_namespaces", value=["lab3"])])
