@@ -101,10 +101,11 @@ def main() -> None:
     p.add_argument("--publish-rate", type=float, default=None,
                    help="graph's --publish-rate (Hz sim time; 0 = no streams); default the graph's (25)")
     p.add_argument("--joint-states-rate", type=float, default=None,
-                   help="graph's --joint-states-rate (Hz; 0 = --publish-rate); default the graph's (25)")
+                   help="graph's --joint-states-rate (Hz; 0 = --publish-rate); default the graph's (0: --publish-rate)")
     p.add_argument("--tf-rate", type=float, default=None,
                    help="graph's --tf-rate (Hz sim time; 0 = no /tf); default the graph's (5)")
     p.add_argument("--no-processes", action="store_true", help="skip the process-per-node variants")
+    p.add_argument("--no-single-process", action="store_true", help="skip the one-process graph variants")
     args = p.parse_args()
     rates_args = []
     if args.publish_rate is not None:
@@ -120,9 +121,10 @@ def main() -> None:
     variants = {
         "offline-1": lambda: offline(problem, gait, alphas, args.repetitions, 1),
         "offline-2": lambda: offline(problem, gait, alphas, args.repetitions, 2),
-        "graph-1": lambda: through_graph(alphas, args.repetitions, 1, rates_args),
-        "graph-2": lambda: through_graph(alphas, args.repetitions, 2, rates_args),
     }
+    if not args.no_single_process:
+        variants["graph-1"] = lambda: through_graph(alphas, args.repetitions, 1, rates_args)
+        variants["graph-2"] = lambda: through_graph(alphas, args.repetitions, 2, rates_args)
     if not args.no_processes:
         variants["process-graph-1"] = lambda: through_processes(alphas, args.repetitions, 1, rates_args)
         variants["process-graph-2"] = lambda: through_processes(alphas, args.repetitions, 2, rates_args)
@@ -144,10 +146,11 @@ def main() -> None:
     for k, v in rates.items():
         print(f"  {k:16s} {v:6.3f} evaluations/s  ({float(np.median(measured[k])):.3f})  "
               f"{1 / v:.3f} s per evaluation")
-    print(f"  ratios: graph-1 / offline-1 = {rates['graph-1'] / rates['offline-1']:.3f}, "
-          f"graph-2 / offline-2 = {rates['graph-2'] / rates['offline-2']:.3f}, "
-          f"offline-2 / offline-1 = {rates['offline-2'] / rates['offline-1']:.2f}, "
-          f"graph-2 / graph-1 = {rates['graph-2'] / rates['graph-1']:.2f}")
+    print(f"  ratios: offline-2 / offline-1 = {rates['offline-2'] / rates['offline-1']:.2f}")
+    if "graph-1" in rates:
+        print(f"  graph-1 / offline-1 = {rates['graph-1'] / rates['offline-1']:.3f}, "
+              f"graph-2 / offline-2 = {rates['graph-2'] / rates['offline-2']:.3f}, "
+              f"graph-2 / graph-1 = {rates['graph-2'] / rates['graph-1']:.2f}")
     if "process-graph-1" in rates:
         p1, p2 = rates["process-graph-1"], rates["process-graph-2"]
         print(f"  process-graph-1 / offline-1 = {p1 / rates['offline-1']:.3f}, "

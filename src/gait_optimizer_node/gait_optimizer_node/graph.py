@@ -91,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Hz (sim time) of the workers' per-sample /foot_pressure (and /joint_states unless "
                         "--joint-states-rate is set); 0 = no streams. Verdicts come from "
                         "/foot_pressure_series (one message per run) whatever the rate")
-    p.add_argument("--joint-states-rate", type=float, default=25.0,
-                   help="Hz (sim time) of the workers' /joint_states; 0 = --publish-rate")
+    p.add_argument("--joint-states-rate", type=float, default=0.0,
+                   help="Hz (sim time) of the workers' /joint_states; default 0 = --publish-rate (the sim's "
+                        "joint_states_rate default), so --publish-rate 0 turns both streams off")
     p.add_argument("--tf-rate", type=float, default=5.0,
                    help="Hz (sim time) of the workers' link poses on /tf (with the latched "
                         "<ns>/robot_description: what RViz2 / Foxglove draw); 0 = off")

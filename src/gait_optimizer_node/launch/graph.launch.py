@@ -29,7 +29,7 @@ ARGUMENTS = {
     "bag_format": ("--bag-format", "mcap", "storage of the bags: mcap or sqlite3"),
     "real_time_factor": ("--real-time-factor", "0.0", "0 = simulate as fast as possible"),
     "publish_rate": ("--publish-rate", "25.0", "Hz (sim time) of /foot_pressure (0 = off)"),
-    "joint_states_rate": ("--joint-states-rate", "25.0", "Hz (sim time) of /joint_states (0 = publish_rate)"),
+    "joint_states_rate": ("--joint-states-rate", "0.0", "Hz (sim time) of /joint_states (0 = publish_rate)"),
     "tf_rate": ("--tf-rate", "5.0", "Hz (sim time) of the link poses on /tf (0 = off)"),
 }
 
