@@ -49,7 +49,6 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
@@ -80,8 +79,9 @@ def default_bag_dir() -> pathlib.Path:
 
 
 class OptimizerNode(Node):
-    def __init__(self, recorder=None, **kwargs):
-        """``recorder``: the graph's RunRecorder node; None = make one (spun by ``main``)."""
+    def __init__(self, recorder, **kwargs):
+        """``recorder``: the graph's RunRecorder node (gait_recorder), spun beside this one; each
+        goal's run is recorded through it. ``kwargs`` go to ``rclpy.node.Node``."""
         super().__init__("gait_optimizer", **kwargs)
         self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY,
@@ -115,10 +115,6 @@ class OptimizerNode(Node):
         self._verdicts: dict[str, StabilityVerdict] = {}
         self._expected_trials: set[str] = set()   # trial ids evaluate_gaits is waiting for
         self._busy = False
-        if recorder is None:
-            # records the topics of the workers this node may use (the same patterns)
-            recorder = RunRecorder(context=self.context, parameter_overrides=[
-                Parameter("sim_namespaces", value=list(self._patterns))])
         self.recorder = recorder
         self.pool = worker_pool.WorkerPool(
             self, self._patterns, callback_group=self._cb,
@@ -354,8 +350,10 @@ def main(args=None) -> int:
     prog = "ros2 run gait_optimizer_node optimizer"
 
     def make_nodes(_opts):
-        node = OptimizerNode()        # with a RunRecorder of its own
-        return [node.recorder, node]
+        # the process's --ros-args parameters apply to both (sim_namespaces: the workers to use
+        # are the ones to record)
+        recorder = RunRecorder()
+        return [recorder, OptimizerNode(recorder=recorder)]
 
     return run_main(prog, make_nodes, args, runner=GraphExecutors, parser=node_parser(
         prog, "The /optimize_gait action server (one goal at a time), recording every goal to a bag."))

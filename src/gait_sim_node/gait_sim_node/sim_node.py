@@ -77,16 +77,12 @@ MultiThreadedExecutor).
 """
 from __future__ import annotations
 
-import array
 import dataclasses
-import math
 import pathlib
 import threading
 import time
-from typing import Optional
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -106,19 +102,22 @@ except ImportError:     # pragma: no cover - a workspace built without it: no /t
     TFMessage = None
 
 from . import gait as gait_mod
-from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_DEPTH, SERIES_QOS
+from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_QOS
 from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
-from .trajectories import arrays_to_trajectory, trajectory_to_arrays
+# The node's logic without the node (re-exported: part of this module's API, tested through it)
+from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, set_stamp,  # noqa: F401
+                           stamp_s, trajectory_to_gait, trial_close_series)
+from .sim_params import (CONTROL_RATE_HZ, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
+                         MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
+from .streams import StreamPublisher
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
-#: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
-CONTROL_RATE_HZ = 100.0
+_StreamPublisher = StreamPublisher      # the name the tests knew
+
 #: Cycles of the initial gait published on /robot_gait (the method's five-cycle sequences).
 INITIAL_CYCLES = 5
-#: Upper bound on a goal's repetitions (guards against a typo keeping a worker busy for hours).
-MAX_REPETITIONS = 1000
 
 #: /foot_pressure and /joint_states: sensor data (best effort, keep last 5). The streams are for
 #: live viewers and bags only; no verdict depends on a sample arriving, and a best-effort writer
@@ -136,8 +135,6 @@ FOOT_PRESSURE_SERIES_QOS = SERIES_QOS
 #: publisher (volatile: a subscriber the graph lists but DDS has not matched yet would miss it;
 #: seen in CI with a monitor started together with the worker, 1 s after it was listed).
 SERIES_MATCH_WAIT_S = 5.0
-#: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
-DEFAULT_PUBLISH_RATE_HZ = 25.0
 #: /robot_gait: latched for late subscribers.
 ROBOT_GAIT_QOS = LATCHED_QOS
 
@@ -150,338 +147,13 @@ ROBOT_DESCRIPTION_QOS = LATCHED_QOS
 #: overwrites its oldest sample.
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-#: Default rate of the poses on /tf [Hz of simulated time] (see the package README for the cost).
-DEFAULT_TF_RATE_HZ = 5.0
-#: Characters of a frame prefix (ROS names: letters, digits, _ and / as separators).
-_FRAME_PREFIX_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_/")
 
 _DYNAMIC_PARAMS = ("noise", "seed", "publish_rate", "joint_states_rate", "tf_rate", "real_time_factor",
                    "repetitions_default")
 
 
-# ------------------------------------------------------------------------------------------
-# helpers without node state (unit-testable)
-# ------------------------------------------------------------------------------------------
-
-def gait_to_trajectory(g: gait_mod.Gait) -> JointTrajectory:
-    """A JointTrajectory with one point per row of ``g.positions`` (T, J) [rad] at ``g.times``."""
-    return arrays_to_trajectory(g.joint_names, g.times, g.positions)
-
-
-def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
-                       model: Optional[object] = None,
-                       control_rate: float = CONTROL_RATE_HZ) -> gait_mod.Gait:
-    """Convert a goal's JointTrajectory into a ``Gait`` and validate it; raise ``ValueError``
-    naming the problem.
-
-    ``reference`` (the initial gait) gives the cycle period [s]: a candidate is a variation of
-    the initial gait on its time base (Eq. 3), so it must be a whole number of its cycles.
-    Times are taken relative to the first point. With ``model`` the gait is checked against it
-    (``trial.validate_gait``: names, NaN, sampling, length, joint limits).
-    """
-    names, t, positions = trajectory_to_arrays(msg)    # TrajectoryError (a ValueError) names the problem
-    t = t - t[0]
-    # time_from_start is quantised to ns: snap to the control grid when it is within 1 us, so
-    # validate_gait's strict uniformity check judges the sampling, not the rounding.
-    grid = np.arange(len(t)) / control_rate
-    if np.all(np.abs(t - grid) < 1e-6):
-        t = grid
-    spc = reference.samples_per_cycle
-    n_cycles = max(1, int(round(len(t) / spc)))
-    g = gait_mod.Gait(joint_names=names, times=t, positions=positions,
-                      cycle_period=spc / control_rate, n_cycles=n_cycles,
-                      source="ExecuteGait goal")
-    if model is not None:
-        trial_mod.validate_gait(model, g, control_rate)
-    return g
-
-
-def validate_parameter(name: str, value) -> Optional[str]:
-    """Reason why ``value`` is not acceptable for parameter ``name``, or None if it is fine."""
-    if name == "noise":
-        if not (isinstance(value, float) and math.isfinite(value) and value >= 0.0):
-            return f"noise must be a finite scale >= 0 (1 = the trial runner's default noise), got {value!r}"
-    elif name == "seed":
-        if not (isinstance(value, int) and 0 <= value < 2 ** 63):
-            return f"seed must be an integer >= 0, got {value!r}"
-    elif name == "publish_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"publish_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(the control rate; 0 = no per-sample streams), got {value!r}")
-    elif name == "tf_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"tf_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(0 = no poses on /tf), got {value!r}")
-    elif name == "frame_prefix":
-        if not (isinstance(value, str) and set(value) <= _FRAME_PREFIX_CHARS and not value.startswith("/")
-                and "//" not in value):
-            return (f"frame_prefix must be empty or a relative ROS name ending in '/' "
-                    f"(letters, digits, _, /), got {value!r}")
-        if value and not value.endswith("/"):
-            return f"frame_prefix must end in '/' (e.g. 'sim1/'), got {value!r}"
-    elif name == "joint_states_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"joint_states_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(0 = publish_rate), got {value!r}")
-    elif name == "real_time_factor":
-        if not (isinstance(value, float) and math.isfinite(value) and value >= 0.0):
-            return f"real_time_factor must be >= 0 (0 = as fast as possible, 1 = real time), got {value!r}"
-    elif name == "repetitions_default":
-        if not (isinstance(value, int) and 1 <= value <= MAX_REPETITIONS):
-            return f"repetitions_default must be an integer in [1, {MAX_REPETITIONS}], got {value!r}"
-    elif name == "model":
-        p = pathlib.Path(str(value)).expanduser()
-        if not p.is_file():
-            return f"model: no such MJCF file: {value!r}"
-    elif name == "initial_gait":
-        if value != "cpg" and not pathlib.Path(str(value)).expanduser().is_file():
-            return f"initial_gait must be 'cpg' or the path of a HOAP-2 CSV motion file, got {value!r} (no such file)"
-    elif name.startswith("cpg."):
-        if not (isinstance(value, float) and math.isfinite(value)):
-            return f"{name} must be a finite number, got {value!r}"
-        field = name[4:]
-        if field == "cycle_period" and not value >= 0.2:
-            return f"cpg.cycle_period must be >= 0.2 s, got {value}"
-        if field == "hip_height" and not 0.0 < value < gait_mod.THIGH + gait_mod.SHANK:
-            return (f"cpg.hip_height must be in (0, {gait_mod.THIGH + gait_mod.SHANK:.3f}) m "
-                    f"(the leg length), got {value}")
-        if field in ("step_length", "lateral_sway", "step_height", "sway_shape") and value < 0:
-            return f"{name} must be >= 0, got {value}"
-        if field == "double_support" and not 0.0 <= value < 0.5:
-            return f"cpg.double_support must be in [0, 0.5), got {value}"
-    return None
-
-
-def frame_prefix_for(namespace: str) -> str:
-    """The default frame prefix of a worker in ``namespace``: ``""`` in the root namespace,
-    ``"sim1/"`` in ``/sim1`` (so the links of a pool's robots are told apart on one /tf)."""
-    ns = namespace.strip("/")
-    return f"{ns}/" if ns else ""
-
-
-def stream_every(rate_hz: float) -> int:
-    """Publish every k-th control sample for a stream at ``rate_hz`` [Hz sim time]; 0 = off."""
-    if rate_hz <= 0.0:
-        return 0
-    return max(1, int(round(CONTROL_RATE_HZ / rate_hz)))
-
-
-def _stamp_s(stamp) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
-def _run_seed(base: int, n: int) -> int:
-    """Seed (uint32) of a node's n-th run in its own sequence: decorrelated over n and base."""
-    return int(np.random.SeedSequence([int(base), int(n)]).generate_state(1)[0])
-
-
-def outcome_to_series(out: trial_mod.RunOutcome, trial_id: str, repetition: int, runs_in_trial: int,
-                      last_in_trial: bool, run_start: float, candidate_offset: float) -> FootPressureSeries:
-    """The FootPressureSeries of one completed run (FootPressureSeries.msg).
-
-    Args:
-        out: the run's outcome; ``out.pressures`` (N, 4) [N] over exactly the executed
-            candidate samples, ``out.pressure_times`` (N,) [s since the candidate start].
-        run_start: the node's simulated time [s] at the run's start.
-        candidate_offset: s from the run start to the first candidate sample (its stamp on
-            /foot_pressure is run_start + candidate_offset).
-    Returns:
-        The message; header stamp = run_start + the run's simulated duration [s].
-    """
-    p = np.asarray(out.pressures, dtype=float).reshape(-1, 4)
-    n = p.shape[0]
-    duration = float(out.torso_times[-1]) if len(out.torso_times) else 0.0
-    msg = FootPressureSeries(trial_id=trial_id, repetition=int(repetition), runs_in_trial=int(runs_in_trial),
-                             last_in_trial=bool(last_in_trial), fell=bool(out.fell),
-                             fall_time=float(out.fall_time), fall_reason=str(out.fall_reason),
-                             n_cycles=int(out.n_cycles))
-    _set_stamp(msg.header.stamp, run_start + duration)
-    _set_stamp(msg.run_start, run_start)
-    # array.array from raw bytes: no per-element conversion or checks in the message setters
-    msg.stamps = array.array("d", (candidate_offset + np.asarray(out.pressure_times, dtype=float)).tobytes())
-    msg.phase = array.array("B", bytes([FootPressureSeries.PHASE_CANDIDATE]) * n)
-    cols = np.ascontiguousarray(p.T)
-    msg.left_front, msg.left_back, msg.right_front, msg.right_back = (
-        array.array("d", cols[k].tobytes()) for k in range(4))
-    return msg
-
-
-def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> FootPressureSeries:
-    """The message that closes a trial which ended early (cancel, error, shutdown): no samples,
-    ``repetition = -1``, ``runs_in_trial`` = runs completed; ``stamp`` [s] sim time."""
-    msg = FootPressureSeries(trial_id=trial_id, repetition=-1, runs_in_trial=int(runs_completed),
-                             last_in_trial=True, fall_time=math.nan)
-    _set_stamp(msg.header.stamp, stamp)
-    _set_stamp(msg.run_start, stamp)
-    return msg
-
-
-def _set_stamp(stamp, t: float) -> None:
-    """Write ``t`` [s, >= 0] into a builtin_interfaces/Time."""
-    ns = int(round(t * 1e9))
-    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-
-
-# ------------------------------------------------------------------------------------------
-# the node
-# ------------------------------------------------------------------------------------------
-
-class TfTemplate:
-    """The serialized ``tf2_msgs/TFMessage`` of a robot's poses, rewritten in place per publish.
-
-    A TFMessage holds one TransformStamped per link (28 for the HOAP-2): building and
-    converting 28 Python sub-messages costs several hundred microseconds per message, so the
-    message is serialized once (rclpy's serializer, CDR) with distinct sentinel values and only
-    the bytes of the stamps and of the 7 numbers per transform are overwritten afterwards (one
-    numpy assignment each); ``publish`` hands the bytes to rclpy's raw publish. The layout is
-    found, not assumed: every sentinel must occur exactly once in the template.
-    """
-
-    def __init__(self, frames) -> None:
-        import struct
-
-        from geometry_msgs.msg import TransformStamped
-        from rclpy.serialization import serialize_message
-        msg = TFMessage()
-        n = len(frames)
-        for k, (parent, child) in enumerate(frames):
-            ts = TransformStamped()
-            ts.header.frame_id, ts.child_frame_id = parent, child
-            ts.header.stamp.sec, ts.header.stamp.nanosec = 1_000_000 + k, 2_000_000 + k
-            t, r = ts.transform.translation, ts.transform.rotation
-            t.x, t.y, t.z, r.x, r.y, r.z, r.w = (float(1000 + 7 * k + f) for f in range(7))
-            msg.transforms.append(ts)
-        self.buffer = bytearray(serialize_message(msg))
-        raw = bytes(self.buffer)
-        if raw[:2] != b"\x00\x01":
-            raise RuntimeError(f"unexpected CDR encapsulation {raw[:4]!r} (expected little-endian CDR)")
-
-        def find(pattern: bytes) -> int:
-            at = raw.find(pattern)
-            if at < 0 or raw.find(pattern, at + 1) >= 0:
-                raise RuntimeError("TFMessage template: sentinel not found exactly once")
-            return at
-
-        values = np.empty((n, 7), dtype=np.int64)
-        stamps = np.empty(n, dtype=np.int64)
-        for k in range(n):
-            stamps[k] = find(struct.pack("<iI", 1_000_000 + k, 2_000_000 + k))
-            for f in range(7):
-                values[k, f] = find(struct.pack("<d", float(1000 + 7 * k + f)))
-        self.n = n
-        self._u8 = np.frombuffer(self.buffer, dtype=np.uint8)
-        # byte indices: (n * 7 * 8) for the values, (n, 8) for the stamps (one stamp broadcast)
-        self._value_idx = (values[:, :, None] + np.arange(8)).reshape(-1)
-        self._stamp_idx = stamps[:, None] + np.arange(8)
-        self._stamp = np.zeros(2, dtype="<u4")
-        self._stamp_u8 = self._stamp.view(np.uint8)
-
-    def fill(self, transforms: np.ndarray, stamp_s: float) -> bytes:
-        """The serialized message: ``transforms`` (n, 7) [x y z qx qy qz qw] per frame, every
-        header stamped ``stamp_s`` [s]."""
-        ns = int(round(stamp_s * 1e9))
-        self._stamp[0], self._stamp[1] = ns // 1_000_000_000, ns % 1_000_000_000
-        self._u8[self._stamp_idx] = self._stamp_u8
-        self._u8[self._value_idx] = np.ascontiguousarray(transforms, dtype="<f8").reshape(-1).view(np.uint8)
-        return bytes(self.buffer)
-
-
-class _StreamPublisher:
-    """The per-sample streams of one trial, for viewers and bags: every ``every_js``-th control
-    sample on ``joint_states`` and every ``every_fp``-th on ``foot_pressure`` (0 = off), and
-    the real-time pacing. No verdict depends on them (the monitor reads the series).
-
-    Message objects are reused: the JointState's three arrays are the message's own
-    ``array.array`` buffers, written through numpy views, so a publish converts nothing.
-    """
-
-    def __init__(self, node: "SimNode", joint_names) -> None:
-        self.node = node
-        n = len(joint_names)
-        self.js = JointState()
-        self.js.name = list(joint_names)
-        self.js.position, self.js.velocity, self.js.effort = (array.array("d", bytes(8 * n)) for _ in range(3))
-        # the setters may copy: take the message's own buffers
-        self._pos_np = np.frombuffer(self.js.position, dtype=float)
-        self._vel_np = np.frombuffer(self.js.velocity, dtype=float)
-        self._eff_np = np.frombuffer(self.js.effort, dtype=float)
-        self.fp = FootPressure()
-        self.every_fp = 0
-        self.every_js = 0
-        self.every_tf = 0
-        self.rtf = 0.0
-        self.base_time = 0.0          # node sim clock [s] at the start of the current run
-        self.last_time = 0.0          # run time [s] of the last sample seen in the current run
-        self.count = 0                # on_sample calls in the current run
-        self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
-        self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
-
-    @property
-    def wants_samples(self) -> bool:
-        """Whether the runner must call ``on_sample`` (a stream is on, or runs are paced)."""
-        return bool(self.every_fp or self.every_js or self.every_tf or self.rtf > 0.0)
-
-    @property
-    def sample_every(self) -> int:
-        """The runner's ``sample_every``: the gcd of the streams' decimations (every sample a
-        stream publishes is on its grid; 25 Hz streams at 100 Hz control: 4). Pacing alone
-        (``rtf`` > 0, no stream) keeps a call per control sample."""
-        ks = [k for k in (self.every_fp, self.every_js, self.every_tf) if k > 0]
-        return math.gcd(*ks) if ks else 1
-
-    def start_trial(self, trial_id: str, every_fp: int, every_js: int, rtf: float, sim_clock: float,
-                    every_tf: int = 0) -> None:
-        """``every_fp`` / ``every_js`` / ``every_tf``: publish foot_pressure / joint_states / the
-        poses on /tf every k-th control sample (0 = not at all); ``rtf``: simulated s per wall s
-        (0 = unpaced); ``sim_clock``: node sim time [s]."""
-        self.every_fp, self.every_js = max(0, int(every_fp)), max(0, int(every_js))
-        self.every_tf = max(0, int(every_tf)) if getattr(self.node, "_tf_pub", None) is not None else 0
-        self.rtf = float(rtf)
-        self.fp.trial_id = trial_id
-        self.sim0 = sim_clock
-        self.wall0 = time.perf_counter()
-
-    def start_run(self, k: int, sim_clock: float) -> None:
-        self.fp.repetition = k
-        self.base_time = sim_clock
-        self.last_time = 0.0
-        self.count = 0
-
-    def run_clock(self) -> float:
-        """Node sim time [s] of the last sample seen in the current run."""
-        return self.base_time + self.last_time
-
-    def on_sample(self, s: trial_mod.Sample) -> None:
-        """TrialRunner callback (every ``sample_every``-th control sample and the run's last):
-        publish the decimated streams (control sample index i = 0, k, 2k, ... of the run), pace."""
-        i = s.index
-        self.count += 1
-        self.last_time = s.time
-        t = self.base_time + s.time
-        if self.every_js and not i % self.every_js:
-            js = self.js
-            _set_stamp(js.header.stamp, t)
-            self._pos_np[:] = s.qpos
-            self._vel_np[:] = s.qvel
-            self._eff_np[:] = s.torque
-            self.node._js_pub.publish(js)
-        if self.every_fp and not i % self.every_fp:
-            fp = self.fp
-            _set_stamp(fp.header.stamp, t)
-            fp.phase = int(s.phase)
-            p = s.pressures
-            fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
-                float(p[0]), float(p[1]), float(p[2]), float(p[3]))
-            self.node._fp_pub.publish(fp)
-        if self.every_tf and not i % self.every_tf and s.base is not None:
-            self.node.publish_poses(s.base, s.qpos, t)
-        if self.rtf > 0.0:
-            # pace: wall time since the trial start must reach simulated time / rtf
-            ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)
-            if ahead > 0.0:
-                time.sleep(ahead)
-
+# The helpers without node state are in sim_params (parameters), sim_messages (conversions)
+# and streams (the per-sample streams); this module wires them to topics, parameters, actions.
 
 #: Seconds a finished ExecuteGait goal (request with its ~0.5 MiB candidate gait, and result) stays
 #: in the action server. rclpy's default is 900 s: the soak grew RSS by 112 % over 1,000
@@ -554,7 +226,7 @@ class SimNode(Node):
             home = self.model.key_qpos[0] if self.model.nkey else None
             if home is not None:
                 self.publish_poses(home[self.runner.base_qadr], home[self.runner.qadr], self._sim_clock)
-        self._pub = _StreamPublisher(self, self.runner.joint_names)
+        self._pub = StreamPublisher(self, self.runner.joint_names)
         self.robot_gait_msg = gait_to_trajectory(self.initial_gait)
         self._gait_pub.publish(self.robot_gait_msg)
 
@@ -729,7 +401,7 @@ class SimNode(Node):
                 if goal.use_seed:
                     seed = (int(goal.seed) + k) % 2 ** 32
                 else:
-                    seed = _run_seed(self._seed_base, self._seed_count)
+                    seed = run_seed(self._seed_base, self._seed_count)
                     self._seed_count += 1
                 run_start = self._sim_clock
                 pub.start_run(k, run_start)
@@ -747,7 +419,7 @@ class SimNode(Node):
                 outcomes.append(out)
                 series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
                                            run_start=run_start, candidate_offset=candidate_offset)
-                self._sim_clock = _stamp_s(series.header.stamp)
+                self._sim_clock = stamp_s(series.header.stamp)
                 self._await_series_matches()
                 self._series_pub.publish(series)
                 closed = series.last_in_trial

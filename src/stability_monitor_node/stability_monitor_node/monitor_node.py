@@ -35,9 +35,7 @@ import math
 import sys
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult, IntegerRange
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
