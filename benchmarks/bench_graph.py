@@ -48,7 +48,7 @@ def _evaluate(optimizer, alphas, repetitions, workers):
     from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
     gaits = [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(a)) for a in alphas]
-    optimizer._start_recording(f"bench_{workers}")
+    optimizer.start_recording(f"bench_{workers}")
     warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
                                     list(range(workers)), _Handle())
     assert len(warm) == workers

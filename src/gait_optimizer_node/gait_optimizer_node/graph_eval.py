@@ -247,7 +247,7 @@ class GraphEvaluator:
             check_robot_gait(problem, robot_msg)
             self._guarded(lambda: optimizer.wait_for_workers(handle))
             if record:
-                self.bag_path = self._graph.optimizer._start_recording(record)
+                self.bag_path = self._graph.optimizer.start_recording(record)
         except BaseException:
             self._graph.close()
             raise

@@ -248,18 +248,21 @@ class OptimizerNode(Node):
             end_goal(goal_handle, canceled=False)
             return OptimizeGait.Result(message=f"failed: {exc}")
         finally:
-            self._stop_recording()
+            self.stop_recording()
             with self._lock:
                 self._busy = False
 
     # ---- recording ----------------------------------------------------------------------
-    def _start_recording(self, run_name: str) -> pathlib.Path:
+    def start_recording(self, run_name: str) -> pathlib.Path:
+        """Open the bag ``<bag_dir>/<run_name>`` (a time suffix if it exists) in the recorder;
+        returns its path. Called by a goal's run (``run.OptimizationRun``), graph_eval, benchmarks."""
         path = self._bag_dir / run_name
         if path.exists():
             path = self._bag_dir / f"{run_name}_{_dt.datetime.now():%H%M%S%f}"
         return self.recorder.start(path)
 
-    def _stop_recording(self):
+    def stop_recording(self) -> None:
+        """Close the open bag, if any (idempotent)."""
         self.recorder.stop()
 
     # ---- candidate evaluation on the worker pool ------------------------------------------

@@ -115,7 +115,7 @@ class OptimizationRun:
         self.workers = self.node.wait_for_workers(self.goal_handle)
         if self.max_workers > 0:
             self.workers = min(self.workers, self.max_workers)
-        bag_path = self.node._start_recording(self.run_name)
+        bag_path = self.node.start_recording(self.run_name)
         self.run_name = bag_path.name
         log = self.node.get_logger()
         log.info(f"run {self.run_name}: {g.method}, balance {g.balance}, stabilizer {g.stabilizer}, "
