@@ -38,6 +38,9 @@ import time
 
 from gait_optimizer_node.executors import GraphExecutors  # noqa: F401 (graph.GraphExecutors)
 from gait_sim_node import spin
+# the nodes' own defaults (one place each; light modules: numpy at most)
+from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ
+from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 PROG = "ros2 run gait_optimizer_node graph"
 #: The layout of ``graph`` without --processes / --single-process (see the module doc).
@@ -83,18 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
     p.add_argument("--initial-gait", default="cpg", help="'cpg' or a HOAP-2 CSV motion file")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation noise of the workers")
-    p.add_argument("--noise", type=float, default=1.0, help="simulation noise scale (0 = deterministic)")
-    p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g of the stability monitor")
+    p.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE, help="simulation noise scale (0 = deterministic)")
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g of the stability monitor")
     p.add_argument("--bag-dir", default="", help="where optimisation runs are recorded (default: bags/)")
     p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = simulate as fast as possible")
-    p.add_argument("--publish-rate", type=float, default=25.0,
+    p.add_argument("--publish-rate", type=float, default=DEFAULT_PUBLISH_RATE_HZ,
                    help="Hz (sim time) of the workers' per-sample /foot_pressure (and /joint_states unless "
                         "--joint-states-rate is set); 0 = no streams. Verdicts come from "
                         "/foot_pressure_series (one message per run) whatever the rate")
     p.add_argument("--joint-states-rate", type=float, default=0.0,
                    help="Hz (sim time) of the workers' /joint_states; default 0 = --publish-rate (the sim's "
                         "joint_states_rate default), so --publish-rate 0 turns both streams off")
-    p.add_argument("--tf-rate", type=float, default=5.0,
+    p.add_argument("--tf-rate", type=float, default=DEFAULT_TF_RATE_HZ,
                    help="Hz (sim time) of the workers' link poses on /tf (with the latched "
                         "<ns>/robot_description: what RViz2 / Foxglove draw); 0 = off")
     p.add_argument("--external-workers", nargs="*", default=[], metavar="NS",

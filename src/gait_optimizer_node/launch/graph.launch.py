@@ -14,31 +14,44 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch_ros.actions import Node
 
-#: launch argument -> (the graph's option, default, description); defaults as ``graph --help``.
+#: launch argument -> (the graph's option, description); each default is ``graph``'s own
+#: (:func:`default`), so the two cannot disagree.
 ARGUMENTS = {
-    "workers": ("--workers", "2", "simulator workers evaluating candidates in parallel"),
-    "seed": ("--seed", "0", "seed of the workers' simulation noise (worker k: seed + 1000 k)"),
-    "noise": ("--noise", "1.0", "simulation noise scale (0 = deterministic)"),
-    "threshold": ("--threshold", "0.5", "regularity threshold g of the stability monitor"),
-    "initial_gait": ("--initial-gait", "cpg", "'cpg' or a HOAP-2 CSV motion file"),
-    "reference": ("--reference", "", "human recordings (BVH / MVNX), space-separated; "
-                                     "empty = the built-in normative human gait"),
-    "format": ("--format", "auto", "format of the reference files: auto, bvh or mvnx"),
-    "cycles": ("--cycles", "5", "gait cycles K of the human sequences"),
-    "bag_dir": ("--bag-dir", "", "where optimisation runs are recorded (default: bags/)"),
-    "bag_format": ("--bag-format", "mcap", "storage of the bags: mcap or sqlite3"),
-    "real_time_factor": ("--real-time-factor", "0.0", "0 = simulate as fast as possible"),
-    "publish_rate": ("--publish-rate", "25.0", "Hz (sim time) of /foot_pressure (0 = off)"),
-    "joint_states_rate": ("--joint-states-rate", "0.0", "Hz (sim time) of /joint_states (0 = publish_rate)"),
-    "tf_rate": ("--tf-rate", "5.0", "Hz (sim time) of the link poses on /tf (0 = off)"),
+    "workers": ("--workers", "simulator workers evaluating candidates in parallel"),
+    "seed": ("--seed", "seed of the workers' simulation noise (worker k: seed + 1000 k)"),
+    "noise": ("--noise", "simulation noise scale (0 = deterministic)"),
+    "threshold": ("--threshold", "regularity threshold g of the stability monitor"),
+    "initial_gait": ("--initial-gait", "'cpg' or a HOAP-2 CSV motion file"),
+    "reference": ("--reference", "human recordings (BVH / MVNX), space-separated; "
+                                 "empty = the built-in normative human gait"),
+    "format": ("--format", "format of the reference files: auto, bvh or mvnx"),
+    "cycles": ("--cycles", "gait cycles K of the human sequences"),
+    "bag_dir": ("--bag-dir", "where optimisation runs are recorded (default: bags/)"),
+    "bag_format": ("--bag-format", "storage of the bags: mcap or sqlite3"),
+    "real_time_factor": ("--real-time-factor", "0 = simulate as fast as possible"),
+    "publish_rate": ("--publish-rate", "Hz (sim time) of /foot_pressure (0 = off)"),
+    "joint_states_rate": ("--joint-states-rate", "Hz (sim time) of /joint_states (0 = publish_rate)"),
+    "tf_rate": ("--tf-rate", "Hz (sim time) of the link poses on /tf (0 = off)"),
 }
+
+
+def default(name: str) -> str:
+    """The launch argument's default: ``graph``'s default of its option, as a string (a list
+    space-separated; ``bag_format``: the recorder's, mcap)."""
+    from gait_optimizer_node.graph import build_parser
+    from gait_recorder.recording import DEFAULT_BAG_FORMAT
+    option = ARGUMENTS[name][0]
+    value = getattr(build_parser().parse_args([]), option.lstrip("-").replace("-", "_"))
+    if name == "bag_format" and value is None:
+        return DEFAULT_BAG_FORMAT
+    return " ".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
 
 
 def graph_argv(values: dict) -> list:
     """The ``graph`` command line equivalent to the launch arguments ``values`` (strings)."""
     argv = []
-    for name, (option, _default, _help) in ARGUMENTS.items():
-        value = str(values.get(name, ARGUMENTS[name][1]))
+    for name, (option, _help) in ARGUMENTS.items():
+        value = str(values.get(name, default(name)))
         if name == "reference":
             files = value.split()
             if files:
@@ -51,8 +64,7 @@ def graph_argv(values: dict) -> list:
 def _nodes(context, *_args, **_kwargs):
     from gait_optimizer_node.graph import build_parser, node_specs
 
-    values = {name: context.launch_configurations.get(name, default)
-              for name, (_option, default, _help) in ARGUMENTS.items()}
+    values = {name: context.launch_configurations.get(name, default(name)) for name in ARGUMENTS}
     specs = node_specs(build_parser().parse_args(graph_argv(values)))
     hosted = {}
     for spec in specs:
@@ -72,7 +84,7 @@ def _nodes(context, *_args, **_kwargs):
 
 def generate_launch_description():
     return LaunchDescription([
-        *(DeclareLaunchArgument(name, default_value=default, description=description)
-          for name, (_option, default, description) in ARGUMENTS.items()),
+        *(DeclareLaunchArgument(name, default_value=default(name), description=description)
+          for name, (_option, description) in ARGUMENTS.items()),
         OpaqueFunction(function=_nodes),
     ])

@@ -109,7 +109,7 @@ from . import urdf as urdf_mod
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
 from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, set_stamp,  # noqa: F401
                            stamp_s, trajectory_to_gait, trial_close_series)
-from .sim_params import (CONTROL_RATE_HZ, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
+from .sim_params import (CONTROL_RATE_HZ, DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
 from .streams import StreamPublisher
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
@@ -264,7 +264,7 @@ class SimNode(Node):
             self.declare_parameter(f"cpg.{f.name}", default, ParameterDescriptor(
                 description=f"CPG parameter {f.name} (gait.CPGParams; SI units: s, m, rad); "
                             "used when initial_gait = 'cpg'", **ro))
-        self.declare_parameter("noise", 1.0, ParameterDescriptor(
+        self.declare_parameter("noise", DEFAULT_NOISE_SCALE, ParameterDescriptor(
             description="scale of the trial runner's seeded run noise: 1 = its default "
                         "(trial.NoiseConfig), 0 = deterministic runs",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))

@@ -1,6 +1,7 @@
 """The sim node's parameters without the node: defaults, validation and the values derived from
-them (stream decimation, frame prefix, run seeds). Plain Python (no rclpy), unit-tested without
-ROS; ``sim_node.SimNode`` declares the parameters and calls :func:`validate_parameter`."""
+them (stream decimation, frame prefix, run seeds). Plain Python (numpy only: no rclpy, no MuJoCo
+at import, so ``graph`` takes its option defaults from here), unit-tested without ROS;
+``sim_node.SimNode`` declares the parameters and calls :func:`validate_parameter`."""
 from __future__ import annotations
 
 import math
@@ -9,12 +10,12 @@ from typing import Optional
 
 import numpy as np
 
-from . import gait as gait_mod
-
 #: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
 CONTROL_RATE_HZ = 100.0
 #: Upper bound on a goal's repetitions (guards against a typo keeping a worker busy for hours).
 MAX_REPETITIONS = 1000
+#: Default scale of the simulation noise (1 = the trial runner's NoiseConfig; 0 = deterministic).
+DEFAULT_NOISE_SCALE = 1.0
 #: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
 DEFAULT_PUBLISH_RATE_HZ = 25.0
 #: Default rate of the poses on /tf [Hz of simulated time] (see the package README for the cost).
@@ -69,6 +70,7 @@ def validate_parameter(name: str, value) -> Optional[str]:
         field = name[4:]
         if field == "cycle_period" and not value >= 0.2:
             return f"cpg.cycle_period must be >= 0.2 s, got {value}"
+        from . import gait as gait_mod      # here: the module imports the MuJoCo model
         if field == "hip_height" and not 0.0 < value < gait_mod.THIGH + gait_mod.SHANK:
             return (f"cpg.hip_height must be in (0, {gait_mod.THIGH + gait_mod.SHANK:.3f}) m "
                     f"(the leg length), got {value}")
