@@ -190,3 +190,65 @@ def test_an_undeclared_uphill_import_is_reported(tmp_path):
                for p in problems)
     assert {p.split("imports ")[1].split(",")[0] for p in problems} == {"gait_optimizer_node", "mocap_preprocessor_node"}
     assert not dependency_cycles(tmp_path)
+
+
+# ---- the module graph (issue 10: "the import graph of src/ has no cycle") ---------------------
+def module_imports(root: pathlib.Path = ROOT) -> dict:
+    """``{module: set of workspace modules it imports}`` for every module of every package's
+    Python package under ``src/`` (tests excluded): absolute and relative imports at any depth,
+    including ``from pkg import module``; type-checking-only imports count too (keep them out)."""
+    mods = {}
+    for path in sorted((root / "src").glob("*/*/*.py")):
+        pkg = path.parent.name
+        if path.parent.parent.name != pkg:
+            continue            # test/ and launch/ folders, setup.py
+        mods[pkg if path.stem == "__init__" else f"{pkg}.{path.stem}"] = path
+    edges = {}
+    for name, path in mods.items():
+        pkg = name.split(".")[0]
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom):
+                base = (pkg + (f".{node.module}" if node.module else "")) if node.level else node.module
+                found.update([base] + [f"{base}.{a.name}" for a in node.names])
+            elif isinstance(node, ast.Import):
+                found.update(a.name for a in node.names)
+        edges[name] = {m for m in found if m in mods and m != name}
+    return edges
+
+
+def module_cycles(root: pathlib.Path = ROOT) -> list:
+    """Import cycles (lists of module names, first = last) among the modules of ``src/``."""
+    graph = module_imports(root)
+    cycles, state = [], {}
+
+    def visit(n, path):
+        state[n] = "open"
+        for m in sorted(graph[n]):
+            if state.get(m) == "open":
+                cycles.append(path[path.index(m):] + [m])
+            elif m not in state:
+                visit(m, path + [m])
+        state[n] = "done"
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n, [n])
+    return cycles
+
+
+def test_the_modules_import_each_other_without_a_cycle():
+    assert not module_cycles(), module_cycles()
+
+
+def test_a_module_cycle_hidden_in_functions_is_found(tmp_path):
+    # the shape issue 10 found: graph -> optimizer_node -> run -> optimizer_node, inside functions
+    pkg = tmp_path / "src" / "gait_optimizer_node" / "gait_optimizer_node"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "graph.py").write_text("def main():\n    from gait_optimizer_node.optimizer_node import Node\n")
+    (pkg / "optimizer_node.py").write_text("from . import run\n")
+    (pkg / "run.py").write_text("def go():\n    from gait_optimizer_node import optimizer_node\n")
+    (pkg / "similarity.py").write_text("import numpy\n")
+    assert module_cycles(tmp_path) == [["gait_optimizer_node.optimizer_node", "gait_optimizer_node.run",
+                                        "gait_optimizer_node.optimizer_node"]]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import array
 import math
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -16,9 +15,6 @@ from gait_interfaces.msg import FootPressure
 from . import trial as trial_mod
 from .sim_messages import set_stamp
 
-if TYPE_CHECKING:       # annotations only
-    from .sim_node import SimNode
-
 
 class StreamPublisher:
     """The per-sample streams of one trial, for viewers and bags: every ``every_js``-th control
@@ -27,9 +23,12 @@ class StreamPublisher:
 
     Message objects are reused: the JointState's three arrays are the message's own
     ``array.array`` buffers, written through numpy views, so a publish converts nothing.
+
+    ``node``: the sim node, whose ``_js_pub`` / ``_fp_pub`` / ``_tf_pub`` publishers and
+    ``publish_poses`` are used (not imported here: the node module imports this one).
     """
 
-    def __init__(self, node: "SimNode", joint_names) -> None:
+    def __init__(self, node, joint_names) -> None:
         self.node = node
         n = len(joint_names)
         self.js = JointState()
