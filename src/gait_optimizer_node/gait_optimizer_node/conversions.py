@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from trajectory_msgs.msg import JointTrajectory
 
+from gait_sim_node.method import SEQUENCE_CYCLES
 from gait_sim_node.trajectories import (TrajectoryError, arrays_to_trajectory,  # noqa: F401  (re-exported)
                                         trajectory_to_arrays)
 
 
 def problem_from_trajectories(robot_msg: JointTrajectory, human_msg: JointTrajectory,
-                              balance: str = "none", n_cycles: int = 5):
+                              balance: str = "none", n_cycles: int = SEQUENCE_CYCLES):
     """The optimisation problem (GaitProblem) of a /robot_gait and a /human_reference message
     (``n_cycles`` cycles, DESIGN.md: five) with the blend mode ``balance``."""
     from gait_optimizer_node.problem import GaitProblem

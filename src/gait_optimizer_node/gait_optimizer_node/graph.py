@@ -39,6 +39,7 @@ import time
 from gait_optimizer_node.executors import GraphExecutors  # noqa: F401 (graph.GraphExecutors)
 from gait_sim_node import spin
 # the nodes' own defaults (one place each; light modules: numpy at most)
+from gait_sim_node.method import SEQUENCE_CYCLES
 from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ
 from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
@@ -83,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH / MVNX); default: the built-in normative human gait")
     p.add_argument("--format", default="auto", choices=("auto", "bvh", "mvnx"), help="format of --reference files")
-    p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
+    p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K of the human sequences")
     p.add_argument("--initial-gait", default="cpg", help="'cpg' or a HOAP-2 CSV motion file")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation noise of the workers")
     p.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE, help="simulation noise scale (0 = deterministic)")

@@ -24,6 +24,7 @@ import pathlib
 import tempfile
 
 from gait_optimizer_node.problem import Evaluation, GaitProblem
+from gait_sim_node.method import SEQUENCE_CYCLES
 
 
 class _Watch:
@@ -149,7 +150,7 @@ class ProcessGraph:
 
 
 def graph_arguments(workers: int, threshold: float, noise_scale: float, bag_dir: str, initial_gait: str = "cpg",
-                    reference=(), cycles: int = 5, publish_rate: "float | None" = None,
+                    reference=(), cycles: int = SEQUENCE_CYCLES, publish_rate: "float | None" = None,
                     joint_states_rate: "float | None" = None, tf_rate: "float | None" = None) -> list:
     """The graph's command line (``graph.build_parser``) for these settings. Rates in Hz of sim
     time; None = the graph's default. ``threshold``: the monitor's regularity threshold g;
@@ -212,7 +213,7 @@ class GraphEvaluator:
                  workers: int = 1, noise_scale: float = 1.0, seed: int = 0, stabilizer: str = "none", *,
                  bag_dir: "str | pathlib.Path" = "", record: str = "", publish_rate: "float | None" = None,
                  joint_states_rate: "float | None" = None, tf_rate: "float | None" = None, reference=(),
-                 cycles: int = 5, log_path: "str | pathlib.Path | None" = None):
+                 cycles: int = SEQUENCE_CYCLES, log_path: "str | pathlib.Path | None" = None):
         from gait_sim_node.trial import STABILIZERS
 
         from gait_optimizer_node import graph

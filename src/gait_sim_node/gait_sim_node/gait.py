@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from .method import CONTROL_RATE_HZ, SEQUENCE_CYCLES
 from .model import ALL_JOINTS, WALKING_JOINTS
 
 #: Leg segment lengths of the HOAP-2 [m]: hip centre -> knee, knee -> ankle (HOAP2_SPEC.md §2).
@@ -252,7 +253,8 @@ def cpg_standing(params: CPGParams = CPGParams()) -> np.ndarray:
     return cpg_positions(params, np.zeros(1), 0.0)[0]
 
 
-def cpg_gait(params: CPGParams = CPGParams(), n_cycles: int = 5, control_rate: float = 100.0) -> Gait:
+def cpg_gait(params: CPGParams = CPGParams(), n_cycles: int = SEQUENCE_CYCLES,
+             control_rate: float = CONTROL_RATE_HZ) -> Gait:
     """The CPG walk: ``n_cycles`` full-amplitude cycles sampled at ``control_rate`` [Hz].
 
     Returns a ``Gait`` over the 21 ``WALKING_JOINTS`` with T = n_cycles * round(cycle_period *
@@ -410,7 +412,7 @@ def estimate_cycle_period(times: np.ndarray, signal: np.ndarray,
     return k * dt
 
 
-def load_motion_file(path: str | pathlib.Path, control_rate: float = 100.0,
+def load_motion_file(path: str | pathlib.Path, control_rate: float = CONTROL_RATE_HZ,
                      cycle_period: Optional[float] = None, n_cycles: Optional[int] = None,
                      start: float = 0.0, playback_speed: float = 1.0) -> Gait:
     """Load a HOAP-2 CSV motion file as a ``Gait`` over the 21 walking joints.

@@ -52,6 +52,8 @@ from typing import TYPE_CHECKING, Iterable, Iterator, Optional, Sequence  # noqa
 
 import numpy as np  # noqa: E402
 
+from .method import CONTROL_RATE_HZ, SEQUENCE_CYCLES  # noqa: E402
+
 if TYPE_CHECKING:   # imported lazily at run time: ``--help`` should not load MuJoCo
     import mujoco
 
@@ -110,7 +112,7 @@ def offscreen_gl_missing() -> str:
 # Loading gaits
 # ----------------------------------------------------------------------------------------------
 
-def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5) -> "Gait":
+def load_trajectory_csv(path, control_rate: float = CONTROL_RATE_HZ, n_cycles: int = SEQUENCE_CYCLES) -> "Gait":
     """A ``gait.Gait`` from a gait CSV: header ``time_s,<joint names>`` (a subset of
     ``model.ALL_JOINTS``), one row per control sample, angles in radians, times in seconds
     stepping by 1/``control_rate`` [Hz] (any start; the gait's times start at 0).
@@ -149,7 +151,7 @@ def load_trajectory_csv(path, control_rate: float = 100.0, n_cycles: int = 5) ->
                          source=f"csv {path.name}")
 
 
-def load_gait(source: str, control_rate: float = 100.0, n_cycles: int = 5,
+def load_gait(source: str, control_rate: float = CONTROL_RATE_HZ, n_cycles: int = SEQUENCE_CYCLES,
               what: str = "--gait") -> "Gait":
     """A gait: ``'cpg'`` (default CPG, five cycles), a gait CSV (first header field ``time_s``,
     ``n_cycles`` cycles; see ``load_trajectory_csv``) or a HOAP-2 CSV motion file.

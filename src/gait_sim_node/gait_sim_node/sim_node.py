@@ -106,6 +106,7 @@ from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_QOS
 from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
+from .method import SEQUENCE_CYCLES
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
 from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, set_stamp,  # noqa: F401
                            stamp_s, trajectory_to_gait, trial_close_series)
@@ -117,7 +118,7 @@ from .trial import scaled_noise  # noqa: F401  (part of this module's API; teste
 _StreamPublisher = StreamPublisher      # the name the tests knew
 
 #: Cycles of the initial gait published on /robot_gait (the method's five-cycle sequences).
-INITIAL_CYCLES = 5
+INITIAL_CYCLES = SEQUENCE_CYCLES
 
 #: /foot_pressure and /joint_states: sensor data (best effort, keep last 5). The streams are for
 #: live viewers and bags only; no verdict depends on a sample arriving, and a best-effort writer

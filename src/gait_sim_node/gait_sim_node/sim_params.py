@@ -10,8 +10,8 @@ from typing import Optional
 
 import numpy as np
 
-#: Control rate of the trial runner and of every gait [Hz] (docs/API.md default).
-CONTROL_RATE_HZ = 100.0
+from .method import CONTROL_RATE_HZ  # noqa: F401  (re-exported: the sim node's control rate)
+
 #: Upper bound on a goal's repetitions (guards against a typo keeping a worker busy for hours).
 MAX_REPETITIONS = 1000
 #: Default scale of the simulation noise (1 = the trial runner's NoiseConfig; 0 = deterministic).

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .gait import Gait, cpg_gait, CPGParams
+from .method import CONTROL_RATE_HZ
 from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice,
                     foot_geom_mask, sensor_slice,
                     joint_limits, load_model, pressure_indices, qpos_indices)
@@ -350,7 +351,7 @@ class TrialRunner:
     """
 
     def __init__(self, model: Optional[mujoco.MjModel] = None, initial_gait: Optional[Gait] = None,
-                 noise: NoiseConfig = NoiseConfig(), control_rate: float = 100.0,
+                 noise: NoiseConfig = NoiseConfig(), control_rate: float = CONTROL_RATE_HZ,
                  timing: TrialTiming = TrialTiming(), fall: FallConfig = FallConfig(),
                  stabilizer: Optional[StabilizerConfig] = None):
         self.model = load_model() if model is None else model

@@ -39,6 +39,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from gait_sim_node.method import CONTROL_RATE_HZ, SEQUENCE_CYCLES
+
 from .retarget import DEFAULT_ROBOT_JOINTS, RETARGET_TABLE, HumanAngles
 
 N_HARMONICS = 6
@@ -107,7 +109,7 @@ def evaluate_fourier(coeffs: np.ndarray, phase: np.ndarray) -> np.ndarray:
 NORMATIVE_COEFFS = {name: fourier_coefficients(kp) for name, kp in KEYPOINTS.items()}
 
 
-def normative_angles(joint_names=DEFAULT_ROBOT_JOINTS, n_cycles: int = 5, rate: float = 100.0,
+def normative_angles(joint_names=DEFAULT_ROBOT_JOINTS, n_cycles: int = SEQUENCE_CYCLES, rate: float = CONTROL_RATE_HZ,
                      cycle_s: float = CYCLE_S, start_phase: float = 0.5) -> HumanAngles:
     """A synthetic 'recording' of the normative gait in HOAP-2 joint angles.
 

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gait_sim_node.method import SEQUENCE_CYCLES
+
 from . import preprocess as pp
 from .errors import MocapError
 from .normative import normative_angles
@@ -96,7 +98,7 @@ def check_robot_gait(joint_names, times, positions, knee_joint: str):
 
 
 def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_positions,
-                      cycles: int = 5, allow_fewer: bool = True, average: str = "tree",
+                      cycles: int = SEQUENCE_CYCLES, allow_fewer: bool = True, average: str = "tree",
                       despike: bool = True, knee_joint: str = "lleg_joint_4",
                       keep_trace: bool = False) -> Reference:
     """Run steps 2-6 on already retargeted recordings.
@@ -184,7 +186,7 @@ def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_po
     return Reference(names, rt.copy(), out, K, tuple(r.source for r in recordings), notes, trace)
 
 
-def preprocess_files(paths, robot_joint_names, robot_times, robot_positions, cycles: int = 5,
+def preprocess_files(paths, robot_joint_names, robot_times, robot_positions, cycles: int = SEQUENCE_CYCLES,
                      fmt: str | None = None, segment_map=None, shoulder_frame: str = "neck",
                      **opts) -> Reference:
     """Import + retarget every file in ``paths`` (BVH/MVNX, format guessed unless ``fmt``),
@@ -199,7 +201,7 @@ def preprocess_files(paths, robot_joint_names, robot_times, robot_positions, cyc
     return preprocess_angles(recs, names, robot_times, robot_positions, cycles=cycles, **opts)
 
 
-def default_reference(robot_joint_names, robot_times, robot_positions, cycles: int = 5,
+def default_reference(robot_joint_names, robot_times, robot_positions, cycles: int = SEQUENCE_CYCLES,
                       **opts) -> Reference:
     """The built-in normative human gait (``normative.py``) through the same steps 2-6."""
     names = tuple(robot_joint_names)

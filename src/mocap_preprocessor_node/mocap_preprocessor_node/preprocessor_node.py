@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gait_sim_node import trajectories
+from gait_sim_node.method import SEQUENCE_CYCLES
 from gait_sim_node.qos import LATCHED_QOS
 
 from . import pipeline
@@ -71,7 +72,7 @@ class PreprocessorNode(Node):
             description="BVH / MVNX recordings; empty = built-in normative human gait"))
         self.declare_parameter("format", "auto", ParameterDescriptor(
             description="auto (by extension) | bvh | mvnx", additional_constraints="auto, bvh, mvnx"))
-        self.declare_parameter("cycles", 5, ParameterDescriptor(
+        self.declare_parameter("cycles", SEQUENCE_CYCLES, ParameterDescriptor(
             description="gait cycles K per sequence",
             integer_range=[IntegerRange(from_value=1, to_value=50, step=1)]))
         self.declare_parameter("allow_fewer_cycles", True, ParameterDescriptor(

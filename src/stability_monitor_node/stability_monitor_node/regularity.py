@@ -42,11 +42,13 @@ from typing import Sequence
 
 import numpy as np
 
+from gait_sim_node.method import SEQUENCE_CYCLES
+
 #: Sensor order of the (N, 4) pressure arrays and of StabilityVerdict.regularity.
 SENSORS: tuple[str, ...] = ("left_front", "left_back", "right_front", "right_back")
 
 DEFAULT_THRESHOLD = 0.5
-DEFAULT_CYCLES = 5
+DEFAULT_CYCLES = SEQUENCE_CYCLES
 
 # Relative floor below which a spectral sum counts as zero: FFT round-off of an exactly
 # periodic signal leaves irregular amplitudes ~1e-16 of the signal's scale.
