@@ -10,10 +10,10 @@ blend out, stand), i.e. the same control targets everywhere:
 1. bare:    ``mujoco.mj_step(model, data, nstep)`` per control sample with ``data.ctrl`` set from
             the precomputed targets, nothing else (the physics alone);
 2. trial:   ``TrialRunner.run`` (noise, fall detection, recording; no ``on_sample``);
-3. node-0:  a ``SimNode`` in a MultiThreadedExecutor serving the same trial as an ExecuteGait
-            goal, publishing joint_states + foot_pressure at ``--publish-rate`` Hz and one
-            foot_pressure_series per run, nobody subscribed (wall time from sending the goal
-            to the result);
+3. node-0:  a ``SimNode`` in a SingleThreadedExecutor (as every node executable) serving the
+            same trial as an ExecuteGait goal, publishing joint_states + foot_pressure at
+            ``--publish-rate`` Hz and one foot_pressure_series per run, nobody subscribed (wall
+            time from sending the goal to the result);
 4. node:    the same with a subscriber counting every message in ANOTHER process;
 5. node-in: the same with the counting subscriber in the node's own process and executor (it
             shares the GIL with the simulation, as the nodes of ``graph`` do).
@@ -128,7 +128,7 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
@@ -165,7 +165,7 @@ def node_steps_per_s(cycles: int, repetitions: int, seed: int, publish_rate: flo
         sub.create_subscription(FootPressure, "foot_pressure", on_fp, FOOT_PRESSURE_QOS)
         sub.create_subscription(FootPressureSeries, "foot_pressure_series", on_series, FOOT_PRESSURE_SERIES_QOS)
     client = ActionClient(sub, ExecuteGait, "execute_gait")
-    executor = MultiThreadedExecutor(num_threads=4, context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     executor.add_node(sub)
     spinner = threading.Thread(target=executor.spin, daemon=True)

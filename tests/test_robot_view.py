@@ -23,7 +23,7 @@ def _t(stamp) -> float:
 def test_robot_description_and_poses_live_and_in_the_bag(own_domain, ros_context, spin, tmp_path):
     import rclpy
     from rclpy.action import ActionClient
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
@@ -46,7 +46,7 @@ def test_robot_description_and_poses_live_and_in_the_bag(own_domain, ros_context
     viewer.create_subscription(TFMessage, "/tf", tf_live.append,
                                QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     client = ActionClient(viewer, ExecuteGait, "/sim0/execute_gait")
-    executor = MultiThreadedExecutor(num_threads=4, context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
     for n in (sim, recorder, viewer):
         executor.add_node(n)
     late = None

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -78,7 +78,7 @@ def short_goal(node: SimNode, trial_id: str, repetitions=1, seed=7, cycles=1) ->
 
 @pytest.fixture
 def executor(ros_context):
-    ex = MultiThreadedExecutor(num_threads=4, context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
     yield ex
     ex.shutdown(timeout_sec=5.0)
 

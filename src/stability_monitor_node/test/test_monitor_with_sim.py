@@ -5,7 +5,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 sim_node = pytest.importorskip("gait_sim_node.sim_node")
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 
@@ -26,7 +26,7 @@ def _judge_one_trial(ros_context, spin, repetitions, sim_params=()):
     client.create_subscription(FootPressureSeries, "/foot_pressure_series", series.append, series_qos())
     client.create_subscription(FootPressure, "/foot_pressure", stream.append, qos_profile_sensor_data)
     action = ActionClient(client, ExecuteGait, "/execute_gait")
-    ex = MultiThreadedExecutor(num_threads=4, context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
     for n in (sim, monitor, client):
         ex.add_node(n)
     try:
