@@ -29,8 +29,13 @@ import sys
 
 import numpy as np
 
+from gait_optimizer_node.goals import DEFAULT_REPETITIONS
 from gait_optimizer_node.optimizers import METHODS, method_defaults
-from gait_optimizer_node.verification import verified_best
+from gait_optimizer_node.problem import BALANCE_MODES
+from gait_sim_node.method import SEQUENCE_CYCLES
+from gait_sim_node.trial import STABILIZERS
+from stability_monitor_node.regularity import DEFAULT_THRESHOLD
+from gait_optimizer_node.verification import VERIFY_RUNS, verified_best
 
 PAPER_METHODS = ("single_component", "correlation", "hill_climbing", "policy_gradient")
 
@@ -62,18 +67,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS)
     p.add_argument("--max-evaluations", type=int, default=60, help="stability evaluations per restart")
     p.add_argument("--max-iterations", type=int, default=200, help="iteration cap per restart")
-    p.add_argument("--repetitions", type=int, default=5, help="runs per stability evaluation (paper: 5)")
+    p.add_argument("--repetitions", type=int, default=DEFAULT_REPETITIONS, help="runs per stability evaluation (paper: 5)")
     p.add_argument("--workers", type=int, default=2, help="evaluation processes")
     p.add_argument("--seed", type=int, default=0, help="restart r of every method uses seed + r")
-    p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g")
-    p.add_argument("--verify-runs", type=int, default=20,
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g")
+    p.add_argument("--verify-runs", type=int, default=VERIFY_RUNS,
                    help="fresh-noise runs that re-verify every final gait (default 20)")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
-    p.add_argument("--cycles", type=int, default=5, help="gait cycles K of the human sequences")
-    p.add_argument("--balance", default="none", choices=("none", "com"),
+    p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K of the human sequences")
+    p.add_argument("--balance", default="none", choices=BALANCE_MODES,
                    help="none: Eq. 3 as published; com: Eq. 3 + the balance filter (gait_sim_node.balance)")
-    p.add_argument("--stabilizer", default="none", choices=("none", "ankle"),
+    p.add_argument("--stabilizer", default="none", choices=STABILIZERS,
                    help="none: open-loop trials as in the paper; ankle: IMU ankle stabiliser (gait_sim_node.trial)")
     p.add_argument("--confirmations", type=int, default=0,
                    help="further fresh-noise evaluations a stable candidate must pass before it is "

@@ -34,7 +34,11 @@ import sys
 
 import numpy as np
 
+from gait_optimizer_node.goals import DEFAULT_REPETITIONS
 from gait_optimizer_node.similarity import GROUP_NAMES
+from gait_optimizer_node.verification import VERIFY_RUNS
+from gait_sim_node.method import SEQUENCE_CYCLES
+from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 #: Studies: name -> joint groups that share the study's alpha.
 STUDIES: dict[str, tuple[str, ...]] = {
@@ -183,14 +187,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none = open-loop trials (the paper), ankle = IMU ankle stabiliser")
     p.add_argument("--noise", nargs="*", type=float, default=[1.0],
                    help="noise scales (1 = default simulator noise, 0 = none)")
-    p.add_argument("--repetitions", type=int, default=5, help="runs per stability evaluation (paper: 5)")
-    p.add_argument("--threshold", type=float, default=0.5, help="regularity threshold g")
+    p.add_argument("--repetitions", type=int, default=DEFAULT_REPETITIONS, help="runs per stability evaluation (paper: 5)")
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g")
     p.add_argument("--resolution", type=float, default=0.05, help="bisection resolution in alpha")
     p.add_argument("--workers", type=int, default=2, help="processes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
-    p.add_argument("--cycles", type=int, default=5)
+    p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES)
     p.add_argument("--out", default="out/margin", help="output folder")
     p.add_argument("--sweep", default="", metavar="GROUP",
                    help="instead of the bisection: judge GROUP at each of --values, the other groups at --at "
@@ -199,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the fixed point of --sweep, e.g. hip_pitch=1 knee=0.7 ankle_pitch=0.8")
     p.add_argument("--values", nargs="*", type=float, default=[0.0, 0.2, 0.4, 0.6, 0.8, 1.0],
                    help="the alphas --sweep judges")
-    p.add_argument("--verify-runs", type=int, default=20, help="noisy runs per --sweep point (default 20)")
+    p.add_argument("--verify-runs", type=int, default=VERIFY_RUNS, help="noisy runs per --sweep point (default %(default)s)")
     return p
 
 

@@ -506,7 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "with --compare: the initial gait")
     p.add_argument("--compare", default=None, metavar="CSV",
                    help="optimised gait: render it next to --gait (compare.gif, compare_*.png)")
-    p.add_argument("--n-cycles", type=int, default=5,
+    p.add_argument("--n-cycles", type=int, default=SEQUENCE_CYCLES,
                    help="gait cycles in a gait CSV given to --gait/--compare (default 5)")
     p.add_argument("--stabilizer", choices=STABILIZERS, default="none",
                    help="trial stabiliser (default none: open loop, as in the paper)")

@@ -18,6 +18,8 @@ import warnings
 
 import numpy as np
 
+from gait_sim_node.method import SEQUENCE_CYCLES
+
 from .errors import MocapError
 
 
@@ -83,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BVH / MVNX recordings (none: the built-in normative human gait)")
     p.add_argument("-o", "--output", required=True, help="output .csv (or .npz)")
     p.add_argument("--robot-gait", default="", help="robot gait CSV (time_s,<joints>) or HOAP-2 motion file")
-    p.add_argument("--cycles", type=int, default=5, help="gait cycles K per sequence (default 5)")
+    p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K per sequence (default %(default)s)")
     p.add_argument("--format", default="auto", choices=("auto", "bvh", "mvnx"))
     p.add_argument("--plots", default="", metavar="DIR", help="write PNG plots of every stage here")
     p.add_argument("--average", default="tree", choices=("tree", "dba"),
