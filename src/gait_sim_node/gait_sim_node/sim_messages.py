@@ -20,7 +20,7 @@ except ImportError:     # pragma: no cover - a workspace built without it: no /t
 from . import gait as gait_mod
 from . import trial as trial_mod
 from .sim_params import CONTROL_RATE_HZ
-from .trajectories import arrays_to_trajectory, trajectory_to_arrays
+from .trajectories import arrays_to_trajectory, set_stamp, trajectory_to_arrays
 
 def gait_to_trajectory(g: gait_mod.Gait) -> JointTrajectory:
     """A JointTrajectory with one point per row of ``g.positions`` (T, J) [rad] at ``g.times``."""
@@ -53,11 +53,6 @@ def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
     if model is not None:
         trial_mod.validate_gait(model, g, control_rate)
     return g
-
-
-def stamp_s(stamp) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def outcome_to_series(out: trial_mod.RunOutcome, trial_id: str, repetition: int, runs_in_trial: int,
@@ -99,12 +94,6 @@ def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> Foot
     set_stamp(msg.header.stamp, stamp)
     set_stamp(msg.run_start, stamp)
     return msg
-
-
-def set_stamp(stamp, t: float) -> None:
-    """Write ``t`` [s, >= 0] into a builtin_interfaces/Time."""
-    ns = int(round(t * 1e9))
-    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
 
 
 class TfTemplate:

@@ -108,11 +108,12 @@ from . import trial as trial_mod
 from . import urdf as urdf_mod
 from .method import SEQUENCE_CYCLES
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
-from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, set_stamp,  # noqa: F401
-                           stamp_s, trajectory_to_gait, trial_close_series)
+from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series,  # noqa: F401
+                           trajectory_to_gait, trial_close_series)
 from .sim_params import (CONTROL_RATE_HZ, DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
 from .streams import StreamPublisher
+from .trajectories import stamp_to_s
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
 _StreamPublisher = StreamPublisher      # the name the tests knew
@@ -420,7 +421,7 @@ class SimNode(Node):
                 outcomes.append(out)
                 series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
                                            run_start=run_start, candidate_offset=candidate_offset)
-                self._sim_clock = stamp_s(series.header.stamp)
+                self._sim_clock = stamp_to_s(series.header.stamp)
                 self._await_series_matches()
                 self._series_pub.publish(series)
                 closed = series.last_in_trial

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from gait_interfaces.msg import FootPressure
 
 from . import trial as trial_mod
-from .sim_messages import set_stamp
+from .trajectories import set_stamp
 
 
 class StreamPublisher:

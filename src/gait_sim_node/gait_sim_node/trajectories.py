@@ -1,5 +1,5 @@
-"""trajectory_msgs/JointTrajectory <-> numpy arrays, in one place (message types only: no rclpy
-node, no MuJoCo).
+"""trajectory_msgs/JointTrajectory <-> numpy arrays, and builtin_interfaces Time / Duration <->
+seconds, in one place each (message types only: no rclpy node, no MuJoCo).
 
 Arrays: ``joint_names`` tuple (J,), ``times`` (T,) seconds from start, ``positions`` (T, J)
 radians, joints in ``joint_names`` order. ``trajectory_to_arrays`` is strict: it raises
@@ -13,6 +13,17 @@ from typing import Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+
+def stamp_to_s(stamp) -> float:
+    """builtin_interfaces/Time or Duration -> seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def set_stamp(stamp, t: float) -> None:
+    """Write ``t`` [s, >= 0] into a builtin_interfaces/Time or Duration (whole nanoseconds)."""
+    ns = int(round(t * 1e9))
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
 
 
 class TrajectoryError(ValueError):
@@ -52,7 +63,7 @@ def trajectory_to_arrays(msg: JointTrajectory, required: Sequence[str] = ()
         cols = [names[j] for j in np.flatnonzero(~finite[k])]
         raise TrajectoryError(f"NaN or inf at point {k} (joints {cols[:3]}{' ...' if len(cols) > 3 else ''})",
                               point=k)
-    times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    times = np.array([stamp_to_s(p.time_from_start) for p in msg.points])
     return names, times, positions
 
 

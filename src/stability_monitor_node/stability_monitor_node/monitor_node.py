@@ -41,6 +41,7 @@ from rclpy.node import Node
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
 from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, label, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, SERIES_DEPTH, series_qos  # noqa: F401  (series_qos: this module's API)
+from gait_sim_node.trajectories import stamp_to_s
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
 from stability_monitor_node.series import (RunSeries, TrialBook, VerdictEvent, series_from_columns,
                                            series_problem)
@@ -50,11 +51,6 @@ VERDICT_QOS = EVENT_QOS
 DEFAULT_SERIES_DEPTH = SERIES_DEPTH
 
 
-def _stamp_s(stamp) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
 def series_from_msg(msg: FootPressureSeries) -> tuple[RunSeries, str | None]:
     """The message as a RunSeries, and why its arrays do not fit together (or None)."""
     return series_from_columns(
@@ -62,7 +58,7 @@ def series_from_msg(msg: FootPressureSeries) -> tuple[RunSeries, str | None]:
         msg.stamps, msg.phase,
         (msg.left_front, msg.left_back, msg.right_front, msg.right_back),
         fell=bool(msg.fell), fall_time=float(msg.fall_time), fall_reason=str(msg.fall_reason),
-        n_cycles=int(msg.n_cycles), stamp=_stamp_s(msg.header.stamp))
+        n_cycles=int(msg.n_cycles), stamp=stamp_to_s(msg.header.stamp))
 
 
 class StabilityMonitor(Node):
