@@ -45,7 +45,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
-from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, label, parse_namespaces
+from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS, SERIES_QOS
 
 try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
@@ -128,8 +128,6 @@ class RunRecorder(Node):
         self._subscribe_stream(f"{ns}/foot_pressure", FootPressure)
         if self.get_parameter("record_joint_states").value:
             self._subscribe_stream(f"{ns}/joint_states", JointState)
-        if getattr(self, "watcher", None) is not None:      # found at run time, not listed
-            self.get_logger().info(f"recording {label(ns)} too: {ns}/{SERIES_TOPIC} appeared")
 
     @staticmethod
     def _check_parameters(params) -> SetParametersResult:

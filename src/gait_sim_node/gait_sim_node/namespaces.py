@@ -71,8 +71,9 @@ def series_namespaces(topic_names_and_types) -> set:
 class SeriesWatcher:
     """Calls ``on_namespace(ns)`` once for every worker namespace ``patterns`` admits: the
     explicit entries at once, pattern matches when a ``<ns>/foot_pressure_series`` topic appears
-    in ``node``'s graph (a timer, every ``period_s``). Used by the nodes that subscribe per
-    worker (monitor, recorder); a namespace is never dropped (a restarted worker reuses it).
+    in ``node``'s graph (a timer, every ``period_s``; each such find is logged on ``node``'s
+    logger). Used by the nodes that subscribe per worker (monitor, recorder); a namespace is
+    never dropped (a restarted worker reuses it).
     """
 
     def __init__(self, node, patterns, on_namespace: Callable[[str], None], period_s: float = WATCH_PERIOD_S):
@@ -90,6 +91,8 @@ class SeriesWatcher:
         new = sorted(ns for ns in series_namespaces(self._node.get_topic_names_and_types())
                      if ns not in self.namespaces and matches(ns, self.patterns))
         for ns in new:
+            self._node.get_logger().info(f"sim worker {label(ns)}: {ns}/{SERIES_TOPIC} appeared "
+                                         f"(matches {list(self.patterns)})")
             self._add(ns)
         return new
 

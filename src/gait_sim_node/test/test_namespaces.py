@@ -33,7 +33,15 @@ class _FakeNode:
     """What SeriesWatcher uses of an rclpy node: a graph query and a timer."""
 
     def __init__(self):
-        self.graph, self.timers = [], []
+        self.graph, self.timers, self.logged = [], [], []
+
+    def get_logger(self):
+        node = self
+
+        class _Log:
+            def info(self, text):
+                node.logged.append(text)
+        return _Log()
 
     def get_topic_names_and_types(self):
         return list(self.graph)
@@ -52,6 +60,8 @@ def test_series_watcher_adds_each_namespace_once():
     node.graph.append(("/lab1/foot_pressure_series", [SERIES_TYPE]))
     node.timers[0][1]()                                         # the timer's poll
     assert seen == ["/sim0", "/lab2", "/lab1"] and watcher.namespaces == seen
+    # each find at run time is logged (the listed /sim0 is not a find)
+    assert len(node.logged) == 2 and "/lab2/foot_pressure_series appeared" in node.logged[0]
     # only listed namespaces: no timer, no graph queries
     node2 = _FakeNode()
     SeriesWatcher(node2, ("", "/sim1"), lambda ns: None)

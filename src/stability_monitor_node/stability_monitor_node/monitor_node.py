@@ -39,7 +39,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParameters
 from rclpy.node import Node
 
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
-from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, label, parse_namespaces
+from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, SERIES_DEPTH, series_qos  # noqa: F401  (series_qos: this module's API)
 from gait_sim_node.trajectories import stamp_to_s
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
@@ -106,8 +106,6 @@ class StabilityMonitor(Node):
                                     threshold=float(self.get_parameter("threshold").value))
         self.create_subscription(FootPressureSeries, f"{ns}/{SERIES_TOPIC}",
                                  lambda m, ns=ns: self._on_series(ns, m), self._series_qos)
-        if getattr(self, "watcher", None) is not None:      # found at run time, not listed
-            self.get_logger().info(f"judging {label(ns)} too: {ns}/{SERIES_TOPIC} appeared")
 
     # ---- parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
