@@ -107,16 +107,12 @@ def main() -> None:
     p.add_argument("--no-processes", action="store_true", help="skip the process-per-node variants")
     p.add_argument("--no-single-process", action="store_true", help="skip the one-process graph variants")
     args = p.parse_args()
-    rates_args = []
-    if args.publish_rate is not None:
-        rates_args += ["--publish-rate", str(args.publish_rate)]
-    if args.joint_states_rate is not None:
-        rates_args += ["--joint-states-rate", str(args.joint_states_rate)]
-    if args.tf_rate is not None:
-        rates_args += ["--tf-rate", str(args.tf_rate)]
+    from gait_optimizer_node.graph_eval import stream_arguments
+    rates_args = stream_arguments(args.publish_rate, args.joint_states_rate, args.tf_rate)
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
     from gait_optimizer_node.experiment import load_problem
-    problem, gait = load_problem([], 5)
+    from gait_sim_node.method import SEQUENCE_CYCLES
+    problem, gait = load_problem([], SEQUENCE_CYCLES)
     alphas = [np.full(len(problem.group_names), 0.02 * k) for k in range(args.evaluations)]
     variants = {
         "offline-1": lambda: offline(problem, gait, alphas, args.repetitions, 1),

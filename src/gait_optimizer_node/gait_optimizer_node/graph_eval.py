@@ -149,6 +149,18 @@ class ProcessGraph:
         self.close()
 
 
+def stream_arguments(publish_rate: "float | None" = None, joint_states_rate: "float | None" = None,
+                     tf_rate: "float | None" = None) -> list:
+    """The graph's stream options (``--publish-rate``, ``--joint-states-rate``, ``--tf-rate``,
+    Hz of sim time) for the rates given; None = the graph's default (the option is left out)."""
+    argv = []
+    for option, value in (("--publish-rate", publish_rate), ("--joint-states-rate", joint_states_rate),
+                          ("--tf-rate", tf_rate)):
+        if value is not None:
+            argv += [option, repr(float(value))]
+    return argv
+
+
 def graph_arguments(workers: int, threshold: float, noise_scale: float, bag_dir: str, initial_gait: str = "cpg",
                     reference=(), cycles: int = SEQUENCE_CYCLES, publish_rate: "float | None" = None,
                     joint_states_rate: "float | None" = None, tf_rate: "float | None" = None) -> list:
@@ -160,11 +172,7 @@ def graph_arguments(workers: int, threshold: float, noise_scale: float, bag_dir:
             "--cycles", str(int(cycles))]
     if reference:
         argv += ["--reference", *[str(f) for f in reference]]
-    for option, value in (("--publish-rate", publish_rate), ("--joint-states-rate", joint_states_rate),
-                          ("--tf-rate", tf_rate)):
-        if value is not None:
-            argv += [option, repr(float(value))]
-    return argv
+    return argv + stream_arguments(publish_rate, joint_states_rate, tf_rate)
 
 
 def _initial_gait_source(initial_gait) -> str:
