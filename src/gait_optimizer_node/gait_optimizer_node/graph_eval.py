@@ -23,8 +23,12 @@ import os
 import pathlib
 import tempfile
 
+from gait_optimizer_node.goals import DEFAULT_REPETITIONS
+from gait_optimizer_node.local_eval import Evaluator
 from gait_optimizer_node.problem import Evaluation, GaitProblem
 from gait_sim_node.method import SEQUENCE_CYCLES
+from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE
+from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 
 class _Watch:
@@ -202,7 +206,7 @@ def check_robot_gait(problem: GaitProblem, robot_msg) -> None:
                            "GraphEvaluator's initial_gait must be the gait the problem was built from")
 
 
-class GraphEvaluator:
+class GraphEvaluator(Evaluator):
     """``evaluate(list of alpha (G,)) -> list[bool]`` through the ROS graph; keeps every evaluation.
 
     LocalEvaluator's arguments, plus (keywords): ``bag_dir`` (the optimizer's, default a new
@@ -217,8 +221,9 @@ class GraphEvaluator:
     pool), and the optimizer would use another graph's workers of those names as well.
     """
 
-    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = 5, threshold: float = 0.5,
-                 workers: int = 1, noise_scale: float = 1.0, seed: int = 0, stabilizer: str = "none", *,
+    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = DEFAULT_REPETITIONS,
+                 threshold: float = DEFAULT_THRESHOLD, workers: int = 1, noise_scale: float = DEFAULT_NOISE_SCALE,
+                 seed: int = 0, stabilizer: str = "none", *,
                  bag_dir: "str | pathlib.Path" = "", record: str = "", publish_rate: "float | None" = None,
                  joint_states_rate: "float | None" = None, tf_rate: "float | None" = None, reference=(),
                  cycles: int = SEQUENCE_CYCLES, log_path: "str | pathlib.Path | None" = None):
@@ -233,14 +238,8 @@ class GraphEvaluator:
             raise ValueError(f"GraphEvaluator: unknown stabilizer {stabilizer!r}; expected one of {', '.join(STABILIZERS)}")
         if float(noise_scale) < 0:
             raise ValueError(f"GraphEvaluator: noise_scale must be >= 0, got {noise_scale}")
-        self.problem = problem
-        self.initial_gait = initial_gait
-        self.repetitions = int(repetitions)
-        self.threshold = float(threshold)
+        super().__init__(problem, initial_gait, repetitions, threshold, seed)
         self.stabilizer = str(stabilizer)
-        self.seed = int(seed)
-        self.count = 0
-        self.history: list[Evaluation] = []
         self.bag_path: "pathlib.Path | None" = None
         self._resets = collections.Counter({self.seed: 1})   # times each seed started a sequence
         bag_dir = pathlib.Path(bag_dir) if bag_dir else pathlib.Path(tempfile.mkdtemp(prefix="graph_eval_"))
@@ -275,9 +274,7 @@ class GraphEvaluator:
 
     def reset(self, seed: int) -> None:
         """Start a new, independent sequence of evaluations (a restart) on the same graph."""
-        self.seed = int(seed)
-        self.count = 0
-        self.history = []
+        super().reset(seed)
         self._resets[self.seed] += 1
 
     def _trial_id(self) -> str:
@@ -308,17 +305,8 @@ class GraphEvaluator:
         self.history.extend(out)
         return out
 
-    def __call__(self, alphas) -> list[bool]:
-        return [e.stable for e in self.evaluate_full(alphas)]
-
     def close(self, terminate: bool = False) -> None:
         """Stop the recording, the optimizer's executors and context and every node process
         (``ProcessGraph.close``). ``terminate`` (after an error or a Ctrl-C) changes nothing
         here: the SIGINT each process gets ends a trial in progress at once."""
         self._graph.close()
-
-    def __enter__(self) -> "GraphEvaluator":
-        return self
-
-    def __exit__(self, exc_type, *exc) -> None:
-        self.close(terminate=exc_type is not None)

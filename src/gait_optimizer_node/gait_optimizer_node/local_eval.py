@@ -10,7 +10,10 @@ from __future__ import annotations
 import multiprocessing as mp
 
 
+from gait_optimizer_node.goals import DEFAULT_REPETITIONS
 from gait_optimizer_node.problem import Evaluation, GaitProblem
+from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE
+from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 # One trial runner per worker process, built by the pool initializer (a process-local cache,
 # not shared state: each process owns its MuJoCo model and data).
@@ -58,18 +61,49 @@ def _judge_in_process(args):
     return judge(_PROCESS_RUNNER, gait, repetitions, seed, threshold)
 
 
-class LocalEvaluator:
-    """``evaluate(list of alpha (G,)) -> list[bool]`` on a process pool; keeps every evaluation."""
+class Evaluator:
+    """What the offline and the graph evaluator share: ``evaluator(list of alpha (G,)) ->
+    list[bool]`` (:meth:`evaluate_full`'s verdicts), ``reset(seed)`` for a restart, every
+    evaluation kept in ``history``, and ``with`` closing it (``close(terminate=...)``)."""
 
-    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = 5, threshold: float = 0.5,
-                 workers: int = 1, noise_scale: float = 1.0, seed: int = 0, stabilizer: str = "none"):
+    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int, threshold: float, seed: int):
         self.problem = problem
         self.initial_gait = initial_gait
         self.repetitions = int(repetitions)
         self.threshold = float(threshold)
         self.seed = int(seed)
-        self.count = 0
+        self.count = 0                  # evaluations since the last reset (they pick the seeds)
         self.history: list[Evaluation] = []
+
+    def reset(self, seed: int) -> None:
+        """Start a new, independent sequence of evaluations (a restart) on the same workers."""
+        self.seed = int(seed)
+        self.count = 0
+        self.history = []
+
+    def evaluate_full(self, alphas, repetitions: int | None = None) -> list[Evaluation]:
+        raise NotImplementedError
+
+    def close(self, terminate: bool = False) -> None:
+        raise NotImplementedError
+
+    def __call__(self, alphas) -> list[bool]:
+        return [e.stable for e in self.evaluate_full(alphas)]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *exc):
+        self.close(terminate=exc_type is not None)
+
+
+class LocalEvaluator(Evaluator):
+    """``evaluate(list of alpha (G,)) -> list[bool]`` on a process pool; keeps every evaluation."""
+
+    def __init__(self, problem: GaitProblem, initial_gait, repetitions: int = DEFAULT_REPETITIONS,
+                 threshold: float = DEFAULT_THRESHOLD, workers: int = 1, noise_scale: float = DEFAULT_NOISE_SCALE,
+                 seed: int = 0, stabilizer: str = "none"):
+        super().__init__(problem, initial_gait, repetitions, threshold, seed)
         self._workers = max(1, int(workers))
         if self._workers > 1:
             from gait_sim_node.spin import children_ignore_sigint
@@ -80,12 +114,6 @@ class LocalEvaluator:
         else:
             self._pool = None
             self._runner = make_runner(initial_gait, noise_scale, stabilizer)
-
-    def reset(self, seed: int) -> None:
-        """Start a new, independent sequence of evaluations (a restart) on the same pool."""
-        self.seed = int(seed)
-        self.count = 0
-        self.history = []
 
     def candidate_gait(self, alpha):
         from dataclasses import replace
@@ -106,9 +134,6 @@ class LocalEvaluator:
         self.history.extend(out)
         return out
 
-    def __call__(self, alphas) -> list[bool]:
-        return [e.stable for e in self.evaluate_full(alphas)]
-
     def close(self, terminate: bool = False):
         """End the pool: wait for it, or (``terminate``, after an error or a Ctrl-C) stop its
         workers at once instead of waiting for the runs they are in."""
@@ -119,9 +144,3 @@ class LocalEvaluator:
                 self._pool.close()
             self._pool.join()
             self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, *exc):
-        self.close(terminate=exc_type is not None)
