@@ -116,8 +116,6 @@ from .streams import StreamPublisher
 from .trajectories import stamp_to_s
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
-_StreamPublisher = StreamPublisher      # the name the tests knew
-
 #: Cycles of the initial gait published on /robot_gait (the method's five-cycle sequences).
 INITIAL_CYCLES = SEQUENCE_CYCLES
 

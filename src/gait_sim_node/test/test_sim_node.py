@@ -25,9 +25,10 @@ from gait_interfaces.action import ExecuteGait
 from gait_interfaces.msg import FootPressure, FootPressureSeries
 from gait_sim_node import model as model_mod
 from gait_sim_node import trial as trial_mod
-from gait_sim_node.sim_node import (FOOT_PRESSURE_SERIES_QOS, ROBOT_GAIT_QOS, SimNode, _StreamPublisher,
+from gait_sim_node.sim_node import (FOOT_PRESSURE_SERIES_QOS, ROBOT_GAIT_QOS, SimNode,
                                     gait_to_trajectory, outcome_to_series, scaled_noise, stream_every,
                                     trajectory_to_gait)
+from gait_sim_node.streams import StreamPublisher
 
 #: A best-effort reader (matches the sensor-data writer) deep enough that, in one process,
 #: no sample of a burst is dropped from its history before the test's callback runs.
@@ -435,11 +436,11 @@ class _FakePublisher:
 
 
 def _streams(runner, every_fp, every_js, sample_every):
-    """What _StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every."""
+    """What StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every."""
     class Node:
         _js_pub, _fp_pub = _FakePublisher(), _FakePublisher()
     node = Node()
-    pub = _StreamPublisher(node, runner.joint_names)
+    pub = StreamPublisher(node, runner.joint_names)
     pub.start_trial("t", every_fp, every_js, 0.0, 0.0)
     pub.start_run(0, 12.5)
     if sample_every is None:
@@ -465,7 +466,7 @@ def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(ev
 
 
 def test_stream_publisher_without_streams_wants_no_samples_unless_paced():
-    pub = _StreamPublisher(None, model_mod.ALL_JOINTS)
+    pub = StreamPublisher(None, model_mod.ALL_JOINTS)
     pub.start_trial("t", 0, 0, 0.0, 0.0)
     assert not pub.wants_samples
     pub.start_trial("t", 0, 0, 2.0, 0.0)
