@@ -24,6 +24,12 @@ DEFAULT_TF_RATE_HZ = 5.0
 FRAME_PREFIX_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_/")
 
 
+#: The stream-rate parameters (Hz of simulated time, 0 to the control rate) and what 0 means.
+RATE_ZERO_MEANS = {"publish_rate": "the control rate; 0 = no per-sample streams",
+                   "joint_states_rate": "0 = publish_rate",
+                   "tf_rate": "0 = no poses on /tf"}
+
+
 def validate_parameter(name: str, value) -> Optional[str]:
     """Reason why ``value`` is not acceptable for parameter ``name``, or None if it is fine."""
     if name == "noise":
@@ -32,14 +38,10 @@ def validate_parameter(name: str, value) -> Optional[str]:
     elif name == "seed":
         if not (isinstance(value, int) and 0 <= value < 2 ** 63):
             return f"seed must be an integer >= 0, got {value!r}"
-    elif name == "publish_rate":
+    elif name in RATE_ZERO_MEANS:
         if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"publish_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(the control rate; 0 = no per-sample streams), got {value!r}")
-    elif name == "tf_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"tf_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(0 = no poses on /tf), got {value!r}")
+            return (f"{name} must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
+                    f"({RATE_ZERO_MEANS[name]}), got {value!r}")
     elif name == "frame_prefix":
         if not (isinstance(value, str) and set(value) <= FRAME_PREFIX_CHARS and not value.startswith("/")
                 and "//" not in value):
@@ -47,10 +49,6 @@ def validate_parameter(name: str, value) -> Optional[str]:
                     f"(letters, digits, _, /), got {value!r}")
         if value and not value.endswith("/"):
             return f"frame_prefix must end in '/' (e.g. 'sim1/'), got {value!r}"
-    elif name == "joint_states_rate":
-        if not (isinstance(value, float) and math.isfinite(value) and 0.0 <= value <= CONTROL_RATE_HZ):
-            return (f"joint_states_rate must be in [0, {CONTROL_RATE_HZ:g}] Hz of simulated time "
-                    f"(0 = publish_rate), got {value!r}")
     elif name == "real_time_factor":
         if not (isinstance(value, float) and math.isfinite(value) and value >= 0.0):
             return f"real_time_factor must be >= 0 (0 = as fast as possible, 1 = real time), got {value!r}"
