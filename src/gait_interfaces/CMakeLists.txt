@@ -10,6 +10,7 @@ find_package(trajectory_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FootPressure.msg"
   "msg/FootPressureSeries.msg"
+  "msg/RobotStateSeries.msg"
   "msg/StabilityVerdict.msg"
   "msg/OptimizationProgress.msg"
   "action/ExecuteGait.action"

@@ -2,17 +2,24 @@
 
 Subscribes (serialized, no deserialization) to every worker's (``sim_namespaces``: namespaces or
 patterns, default ``["*"]``, matched at run time, :mod:`gait_sim_node.namespaces`) ``<ns>/foot_pressure_series``
-(one message per run: the run's whole pressure series, reliable), ``<ns>/foot_pressure`` and
-``<ns>/joint_states`` (the decimated sensor-data streams), to ``/stability_verdict``, ``/optimization_progress`` and the latched
-``/robot_gait`` and ``/human_reference``, and, for viewers (RViz2, Foxglove), to every worker's
-latched ``<ns>/robot_description`` (the URDF) and to ``/tf`` (the workers' link poses, a stream
-drained like the others); while a recording is open (``start(path)`` ..
-``stop()``, called by the optimizer node in the same process) every message goes to a
-:class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
+(one message per run: the run's whole pressure series, reliable), to ``/stability_verdict``,
+``/optimization_progress`` and the latched ``/robot_gait`` and ``/human_reference``, and, for
+viewers (RViz2, Foxglove), to every worker's latched ``<ns>/robot_description`` (the URDF) and
+to ``/tf`` (the workers' link poses, a stream drained like the others); while a recording is
+open (``start(path)`` .. ``stop()``, called by the optimizer node in the same process) every
+message goes to a :class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
 messages are written when a recording starts, so every bag is self-contained (a bag opened in
 Foxglove has the URDF from its first moment). ``tf2_msgs/msg/TFMessage`` and
 ``std_msgs/msg/String`` are in rosbags' Jazzy typestore, so they need no registration (the
 gait_interfaces types are registered from their .msg files, ``recording.make_typestore``).
+
+The per-sample streams ``<ns>/joint_states`` and ``<ns>/foot_pressure`` are bagged from each
+run's ``<ns>/robot_state_series`` (one reliable message per run that holds every sample the
+streams are decimated to): :mod:`gait_recorder.stream_batch` rebuilds the stream messages
+from it, so the bag has every sample (a best-effort stream may drop some), and the recorder
+does not subscribe to the streams, which a worker then does not publish at all unless a viewer
+listens (rclpy pays per published message whether or not anyone reads it:
+``gait_sim_node.streams``). Their bag stamps are the series' receive time.
 
 Parameter ``bag_format`` (string, ``mcap`` by default, or ``sqlite3``): the storage of the
 next recording; may be changed at run time (``ros2 param set /run_recorder bag_format sqlite3``),
@@ -20,16 +27,15 @@ a value outside the choices is refused. MCAP keeps every complete 1 MiB chunk of
 process is killed; sqlite3 keeps nothing then (see ``recording``'s docstring).
 
 A node of its own (not subscriptions of the optimizer) so that the graph can spin it in a
-lean single-threaded executor. The per-sample streams (``<ns>/foot_pressure``,
-``<ns>/joint_states``) are not dispatched one executor callback per message: rclpy's executor
-costs a few hundred microseconds of GIL time per callback, which at 25 Hz per stream made the
-recorder the graph's largest cost (measured with benchmarks/bench_graph.py: 0.39 evaluations/s
-with the stream callbacks vs 1.02 without the subscriptions). Their subscriptions live on a
-helper node that no executor spins, and a timer of the recorder drains them every
-``STREAM_DRAIN_PERIOD_S`` (every queued message taken in one go; the bag stamp is the
-middleware's receive time). ``rclpy.experimental.EventsExecutor`` (rclpy 7.1, Jazzy) was tried
-instead and does not work here: a publish in the same process deadlocks, and a subscription fed
-from another process never fires.
+lean single-threaded executor. ``/tf`` is not dispatched one executor callback per message:
+rclpy's executor costs a few hundred microseconds of GIL time per callback (with the stream
+callbacks the recorder was once the graph's largest cost: 0.39 evaluations/s with them vs 1.02
+without, benchmarks/bench_graph.py). Its subscription lives on a helper node that no executor
+spins, and a timer of the recorder drains it every ``STREAM_DRAIN_PERIOD_S`` (every queued
+message taken in one go; the bag stamp is the middleware's receive time).
+``rclpy.experimental.EventsExecutor`` (rclpy 7.1, Jazzy) was tried instead and does not work
+here: a publish in the same process deadlocks, and a subscription fed from another process
+never fires.
 """
 from __future__ import annotations
 
@@ -44,8 +50,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from gait_interfaces.msg import FootPressure, FootPressureSeries, OptimizationProgress, StabilityVerdict
-from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, parse_namespaces
+from gait_interfaces.msg import (FootPressure, FootPressureSeries, OptimizationProgress, RobotStateSeries,
+                                 StabilityVerdict)
+from gait_recorder.stream_batch import StreamExpander
+from gait_sim_node.namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC, SeriesWatcher, parse_namespaces
 from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS, SERIES_QOS
 
 try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
@@ -55,6 +63,10 @@ except ImportError:     # pragma: no cover - built without it: /tf is not record
 
 def _type_name(cls) -> str:
     return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+_JOINT_STATE_TYPE = _type_name(JointState)
+_FOOT_PRESSURE_TYPE = _type_name(FootPressure)
 
 
 def _never_called(_data) -> None:   # the stream subscriptions are drained, never dispatched
@@ -77,7 +89,8 @@ class RunRecorder(Node):
             description="simulator workers whose topics are recorded: namespaces ('' = root, '/sim0') "
                         "or fnmatch patterns ('*', '/sim*') matched at run time; [] = ['*']"))
         self.declare_parameter("record_joint_states", True, ParameterDescriptor(
-            read_only=True, description="record <ns>/joint_states (the largest stream) too"))
+            read_only=True, description="record <ns>/joint_states (the largest stream; from each run's "
+                                        "<ns>/robot_state_series) too"))
         from gait_recorder.recording import BAG_FORMATS, DEFAULT_BAG_FORMAT, check_bag_format
         self.declare_parameter("bag_format", DEFAULT_BAG_FORMAT, ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
@@ -92,6 +105,7 @@ class RunRecorder(Node):
         self._latched: dict[str, tuple[str, bytes]] = {}     # topic -> (type, latest message)
         self._latched_topics: set = set()
         self.recorded_topics: list = []
+        self._expander = StreamExpander()
         # the streams: subscriptions of a helper node that is never spun, drained by a timer
         self._stream_node = Node(f"{self.get_name()}_streams", context=self.context,
                                  start_parameter_services=False)
@@ -125,9 +139,30 @@ class RunRecorder(Node):
         """A worker's topics (SeriesWatcher: once per namespace, listed or found at run time)."""
         self._subscribe(f"{ns}/{SERIES_TOPIC}", FootPressureSeries, SERIES_QOS)
         self._subscribe(f"{ns}/robot_description", String, LATCHED_QOS)
-        self._subscribe_stream(f"{ns}/foot_pressure", FootPressure)
-        if self.get_parameter("record_joint_states").value:
-            self._subscribe_stream(f"{ns}/joint_states", JointState)
+        # the per-sample streams, from their per-run batch (a subscription to the streams
+        # themselves would make every worker publish them: streams.StreamPublisher)
+        js_topic = f"{ns}/joint_states" if self.get_parameter("record_joint_states").value else None
+        fp_topic = f"{ns}/foot_pressure"
+        self.create_subscription(RobotStateSeries, f"{ns}/{STATE_SERIES_TOPIC}",
+                                 lambda msg: self._on_state_series(msg, js_topic, fp_topic), SERIES_QOS)
+        self.recorded_topics += [t for t in (fp_topic, js_topic) if t]
+
+    def _on_state_series(self, msg, js_topic: str | None, fp_topic: str) -> None:
+        """Write a run's RobotStateSeries into the open bag as the stream messages it batches."""
+        recorder = self._recorder
+        if recorder is None:
+            return
+        stamp = self.get_clock().now().nanoseconds
+        try:
+            batches = [(fp_topic, _FOOT_PRESSURE_TYPE, self._expander.foot_pressure(msg))]
+            if js_topic:
+                batches.append((js_topic, _JOINT_STATE_TYPE, self._expander.joint_states(msg)))
+            for topic, msgtype, rows in batches:
+                for data in rows:
+                    recorder.write(topic, msgtype, data, stamp)
+        except Exception as exc:  # a recording problem must not take the executor down
+            self.get_logger().error(f"recording the streams of {msg.trial_id!r} run {msg.repetition} failed: "
+                                    f"{exc}", throttle_duration_sec=5.0)
 
     @staticmethod
     def _check_parameters(params) -> SetParametersResult:

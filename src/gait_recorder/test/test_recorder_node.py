@@ -1,50 +1,79 @@
-"""RunRecorder: the drained per-sample streams land in the bag, in order, only while recording."""
+"""RunRecorder: each run's RobotStateSeries lands in the bag as the /joint_states and
+/foot_pressure messages it batches, /tf is drained into it, in order, only while recording."""
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import JointState
 
-from gait_interfaces.msg import FootPressure, StabilityVerdict
+from gait_interfaces.msg import RobotStateSeries, StabilityVerdict
 from gait_recorder.recorder_node import EVENT_QOS, RunRecorder
 from gait_recorder.recording import deserialize, summarize
+from gait_sim_node.qos import SERIES_QOS
+from gait_sim_node.sim_messages import state_series
+
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:     # pragma: no cover - built without tf2_msgs
+    TFMessage = None
 
 
-def test_streams_are_drained_into_the_bag_in_order(ros_context, spin, tmp_path):
+def _series(trial_id: str, rep: int, n: int, first: float) -> RobotStateSeries:
+    """A run of ``n`` samples on a 4-sample grid; joint 0's position and left_front count up
+    from ``first``."""
+    idx = np.arange(n) * 4
+    values = first + np.arange(n, dtype=float)
+    return state_series(trial_id, rep, 10.0 * rep, ["a", "b"], 4, 8, idx, (idx + 1) / 100.0,
+                        np.full(n, 2), np.c_[values, -values], np.zeros((n, 2)), np.zeros((n, 2)),
+                        np.c_[values, values, values, values])
+
+
+def test_state_series_and_tf_go_into_the_bag_in_order(ros_context, spin, tmp_path):
     from rclpy.parameter import Parameter
     # the root namespace listed: no series publisher here for a pattern to find it by
     rec = RunRecorder(context=ros_context, parameter_overrides=[Parameter("sim_namespaces", value=[""])])
     src = rclpy.create_node("stream_source", context=ros_context)
-    fp_pub = src.create_publisher(FootPressure, "/foot_pressure", qos_profile_sensor_data)
-    js_pub = src.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+    state_pub = src.create_publisher(RobotStateSeries, "/robot_state_series", SERIES_QOS)
     v_pub = src.create_publisher(StabilityVerdict, "/stability_verdict", EVENT_QOS)
+    tf_pub = src.create_publisher(TFMessage, "/tf", 100) if TFMessage is not None else None
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(rec)
+    runs, n = 5, 60
     try:
-        assert spin(ex, lambda: fp_pub.get_subscription_count() >= 1 and js_pub.get_subscription_count() >= 1
-                    and v_pub.get_subscription_count() >= 1, 10.0)
-        fp_pub.publish(FootPressure(trial_id="before"))          # not recorded: no bag open
+        assert spin(ex, lambda: state_pub.get_subscription_count() >= 1 and v_pub.get_subscription_count() >= 1
+                    and (tf_pub is None or tf_pub.get_subscription_count() >= 1), 10.0)
+        # the recorder does not subscribe to the per-sample streams: a worker need not publish them
+        assert src.count_subscribers("/joint_states") == 0 and src.count_subscribers("/foot_pressure") == 0
+        state_pub.publish(_series("before", 0, n, 0.0))            # not recorded: no bag open
         spin(ex, lambda: False, 0.2)
         path = rec.start(tmp_path / "bag")
-        n = 600                                                   # a burst, faster than the drain period
-        for i in range(n):
-            fp_pub.publish(FootPressure(trial_id="t", repetition=0, left_front=float(i)))
-            js_pub.publish(JointState(name=["a"], position=[float(i)]))
+        for k in range(runs):                                      # a burst of runs
+            state_pub.publish(_series("t", k, n, k * n))
+        if tf_pub is not None:
+            for i in range(300):                                   # a burst, faster than the drain period
+                tf_pub.publish(TFMessage())
         v_pub.publish(StabilityVerdict(trial_id="t", repetition=-1))
-        assert spin(ex, lambda: rec._recorder.message_count >= 2 * n + 1, 10.0)
+        expected = runs * n + runs * n // 2 + 1 + (300 if tf_pub is not None else 0)
+        assert spin(ex, lambda: rec._recorder.message_count >= expected, 10.0)
         rec.stop()
-        fp_pub.publish(FootPressure(trial_id="after"))            # not recorded: bag closed
+        state_pub.publish(_series("after", 0, n, 0.0))            # not recorded: bag closed
         spin(ex, lambda: False, 0.2)
     finally:
         ex.shutdown()
         src.destroy_node()
         rec.destroy_node()
     counts = {t.name: t.count for t in summarize(path).topics}
-    assert counts["/foot_pressure"] == n and counts["/joint_states"] == n and counts["/stability_verdict"] == 1
+    assert counts["/joint_states"] == runs * n                     # every sample (grid 4)
+    assert counts["/foot_pressure"] == runs * n // 2              # every other one (grid 8)
+    assert counts["/stability_verdict"] == 1 and counts.get("/tf", 300) == 300
+    js = deserialize(path, "/joint_states")
+    assert [m.position[0] for m in js] == [float(i) for i in range(runs * n)]     # all, in order
+    assert list(js[0].name) == ["a", "b"] and js[0].position[1] == -0.0
+    assert (js[1].header.stamp.sec, js[1].header.stamp.nanosec) == (0, 50_000_000)   # run_start + 0.05 s
+    assert (js[n].header.stamp.sec, js[n].header.stamp.nanosec) == (10, 10_000_000)  # run 1 starts at 10 s
     fps = deserialize(path, "/foot_pressure")
-    assert [m.left_front for m in fps] == [float(i) for i in range(n)]      # all, in order
-    assert {m.trial_id for m in fps} == {"t"}
-    assert [m.position[0] for m in deserialize(path, "/joint_states")] == [float(i) for i in range(n)]
+    assert [m.left_front for m in fps] == [float(i) for i in range(0, runs * n, 2)]
+    assert {m.trial_id for m in fps} == {"t"} and [m.repetition for m in fps[::n // 2]] == list(range(runs))
+    assert {m.phase for m in fps} == {2}
 
 
 def test_bag_format_parameter(ros_context, tmp_path):

@@ -17,6 +17,8 @@ from typing import Callable
 #: The one series topic every worker publishes (relative: ``<ns>/`` + this).
 SERIES_TOPIC = "foot_pressure_series"
 SERIES_TYPE = "gait_interfaces/msg/FootPressureSeries"
+#: Every worker's per-run batch of its stream samples (gait_interfaces/RobotStateSeries).
+STATE_SERIES_TOPIC = "robot_state_series"
 #: s (wall) between two graph queries of a :class:`SeriesWatcher`.
 WATCH_PERIOD_S = 0.5
 

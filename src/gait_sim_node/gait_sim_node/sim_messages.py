@@ -1,6 +1,6 @@
 """Conversions between the trial runner's data and the sim node's messages, without a node:
-candidate gaits (JointTrajectory <-> ``Gait``), a run's ``FootPressureSeries``, stamps, and the
-/tf message template. Message types only (no rclpy node, no MuJoCo)."""
+candidate gaits (JointTrajectory <-> ``Gait``), a run's ``FootPressureSeries`` and
+``RobotStateSeries``, stamps, and the /tf message template. Message types only (no rclpy node, no MuJoCo)."""
 from __future__ import annotations
 
 import array
@@ -10,7 +10,7 @@ from typing import Optional
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory
 
-from gait_interfaces.msg import FootPressureSeries
+from gait_interfaces.msg import FootPressureSeries, RobotStateSeries
 
 try:        # ROS 2's tf2_msgs, or the workspace's vendor/tf2_msgs (setup.sh builds it where missing)
     from tf2_msgs.msg import TFMessage
@@ -55,6 +55,11 @@ def trajectory_to_gait(msg: JointTrajectory, reference: gait_mod.Gait,
     return g
 
 
+def run_duration(out: trial_mod.RunOutcome) -> float:
+    """Simulated s from a run's start to its last executed control sample (0 if none ran)."""
+    return float(out.torso_times[-1]) if len(out.torso_times) else 0.0
+
+
 def outcome_to_series(out: trial_mod.RunOutcome, trial_id: str, repetition: int, runs_in_trial: int,
                       last_in_trial: bool, run_start: float, candidate_offset: float) -> FootPressureSeries:
     """The FootPressureSeries of one completed run (FootPressureSeries.msg).
@@ -70,7 +75,7 @@ def outcome_to_series(out: trial_mod.RunOutcome, trial_id: str, repetition: int,
     """
     p = np.asarray(out.pressures, dtype=float).reshape(-1, 4)
     n = p.shape[0]
-    duration = float(out.torso_times[-1]) if len(out.torso_times) else 0.0
+    duration = run_duration(out)
     msg = FootPressureSeries(trial_id=trial_id, repetition=int(repetition), runs_in_trial=int(runs_in_trial),
                              last_in_trial=bool(last_in_trial), fell=bool(out.fell),
                              fall_time=float(out.fall_time), fall_reason=str(out.fall_reason),
@@ -93,6 +98,39 @@ def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> Foot
                              last_in_trial=True, fall_time=math.nan)
     set_stamp(msg.header.stamp, stamp)
     set_stamp(msg.run_start, stamp)
+    return msg
+
+
+def state_series(trial_id: str, repetition: int, run_start: float, joint_names, every_js: int, every_fp: int,
+                 index, times, phase, qpos, qvel, torque, pressures) -> RobotStateSeries:
+    """The RobotStateSeries of one run (RobotStateSeries.msg): the samples the streams are
+    decimated to, in one message.
+
+    Args:
+        run_start: the node's simulated time [s] at the run's start.
+        joint_names: (J,) names of the columns of ``qpos`` / ``qvel`` / ``torque``.
+        every_js, every_fp: the /joint_states and /foot_pressure decimations (0 = that stream off).
+        index: (N,) control sample indices within the run; times: (N,) [s since run_start];
+        phase: (N,) FootPressure.PHASE_*; qpos, qvel, torque: (N, J) [rad, rad/s, N m];
+        pressures: (N, 4) [N] LF, LB, RF, RB.
+    Returns:
+        The message; header stamp = run_start + times[-1] (run_start when N = 0).
+    """
+    times = np.asarray(times, dtype=float)
+    msg = RobotStateSeries(trial_id=trial_id, repetition=int(repetition), name=list(joint_names),
+                           joint_states_every=int(every_js), foot_pressure_every=int(every_fp))
+    set_stamp(msg.header.stamp, run_start + (float(times[-1]) if len(times) else 0.0))
+    set_stamp(msg.run_start, run_start)
+
+    # array.array from raw bytes: no per-element conversion or checks in the message setters
+    def col(values, code: str, dtype) -> array.array:
+        return array.array(code, np.ascontiguousarray(values, dtype=dtype).tobytes())
+    msg.index = col(index, "I", np.uint32)
+    msg.stamps = col(times, "d", float)
+    msg.phase = col(phase, "B", np.uint8)
+    msg.position, msg.velocity, msg.effort = (col(v, "d", float) for v in (qpos, qvel, torque))
+    p = np.asarray(pressures, dtype=float).reshape(-1, 4)
+    msg.left_front, msg.left_back, msg.right_front, msg.right_back = (col(p[:, k], "d", float) for k in range(4))
     return msg
 
 

@@ -31,11 +31,19 @@ Interface
     ``repetition = -1``, ``last_in_trial = true``, ``runs_in_trial`` = runs completed, no
     samples. A run interrupted by a cancel has no outcome and no series. The stability monitor
     judges from this topic only. Why this QoS: see ``FOOT_PRESSURE_SERIES_QOS``.
-``joint_states`` (sensor_msgs/JointState, sensor-data QoS) — only while a trial runs
+``robot_state_series`` (gait_interfaces/RobotStateSeries, as foot_pressure_series' QoS) —
+    One message per COMPLETED run, right before its series, while either stream below is on
+    (rate > 0): every sample the two streams are decimated to (joint states and sole forces,
+    with index, stamps and phase), whether or not anyone subscribes to the streams. The run
+    recorder bags ``joint_states`` and ``foot_pressure`` from it (gait_recorder.stream_batch).
+``joint_states`` (sensor_msgs/JointState, sensor-data QoS) — only while a trial runs and the
+    topic has a subscriber (checked every ``streams.LIVE_CHECK_EVERY`` control samples: rclpy
+    pays for a publish whether anyone reads or not)
     All 25 HOAP-2 joints (``model.ALL_JOINTS`` order), position [rad], velocity [rad/s],
     effort = actuator force [N·m]; stamp = the node's simulated time [s]. Every k-th control
     sample, k from ``joint_states_rate`` (0 = ``publish_rate``).
 ``foot_pressure`` (gait_interfaces/FootPressure, sensor-data QoS) — only while a trial runs
+    and the topic has a subscriber (as joint_states)
     For live viewers and bags; no verdict depends on it. Every k-th control sample, k =
     round(100 Hz / ``publish_rate``) (default 25 Hz; 0 = not published): ``trial_id``,
     ``repetition`` (= k), ``phase`` (the runner's phase), the four sole forces [N] (LF, LB, RF,
@@ -48,7 +56,7 @@ Interface
     start-up: the URDF generated from the loaded MJCF (``urdf.RobotFrames``; links = bodies,
     named with ``frame_prefix``; the 25 joints with the MJCF's names).
 ``/tf`` (tf2_msgs/TFMessage, ABSOLUTE name, reliable, volatile, keep last 100 = tf2's broadcaster
-    QoS) — while a trial runs, every k-th control sample (k from ``tf_rate``, Hz of simulated
+    QoS) — while a trial runs and /tf has a subscriber, every k-th control sample (k from ``tf_rate``, Hz of simulated
     time; 0 = off) and once at start-up (the standing keyframe): the transforms of every link,
     ``world`` -> root and parent -> child, stamped with the node's simulated time. Every worker
     of a pool publishes here; ``frame_prefix`` keeps their frames apart.
@@ -94,7 +102,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait
-from gait_interfaces.msg import FootPressure, FootPressureSeries
+from gait_interfaces.msg import FootPressure, FootPressureSeries, RobotStateSeries
 
 try:        # ROS 2's tf2_msgs, or the workspace's vendor/tf2_msgs (setup.sh builds it where missing)
     from tf2_msgs.msg import TFMessage
@@ -107,8 +115,9 @@ from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
 from .method import SEQUENCE_CYCLES
+from .namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
-from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series,  # noqa: F401
+from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, run_duration,  # noqa: F401
                            trajectory_to_gait, trial_close_series)
 from .sim_params import (CONTROL_RATE_HZ, DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
@@ -135,6 +144,9 @@ FOOT_PRESSURE_SERIES_QOS = SERIES_QOS
 #: publisher (volatile: a subscriber the graph lists but DDS has not matched yet would miss it;
 #: seen in CI with a monitor started together with the worker, 1 s after it was listed).
 SERIES_MATCH_WAIT_S = 5.0
+#: robot_state_series: the run's stream samples for the bag, reliable like the series (a bag
+#: should hold every run), volatile (a late recorder has no open bag for old runs).
+ROBOT_STATE_SERIES_QOS = SERIES_QOS
 #: /robot_gait: latched for late subscribers.
 ROBOT_GAIT_QOS = LATCHED_QOS
 
@@ -203,8 +215,10 @@ class SimNode(Node):
         # --- topics (relative names, except the shared /robot_gait)
         self._js_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_QOS)
         self._fp_pub = self.create_publisher(FootPressure, "foot_pressure", FOOT_PRESSURE_QOS)
-        self._series_pub = self.create_publisher(FootPressureSeries, "foot_pressure_series",
+        self._series_pub = self.create_publisher(FootPressureSeries, SERIES_TOPIC,
                                                  FOOT_PRESSURE_SERIES_QOS)
+        self._state_series_pub = self.create_publisher(RobotStateSeries, STATE_SERIES_TOPIC,
+                                                       ROBOT_STATE_SERIES_QOS)
         self._gait_pub = self.create_publisher(JointTrajectory, "/robot_gait", ROBOT_GAIT_QOS)
         # --- what a viewer needs to draw the robot: the URDF (latched) and the poses on /tf
         self.frames = urdf_mod.RobotFrames(self.model, prefix=p("frame_prefix"),
@@ -355,14 +369,14 @@ class SimNode(Node):
                                    name=f"trial:{goal_handle.request.trial_id}")
 
     def _await_series_matches(self) -> None:
-        """Until the series publisher has matched every subscriber in the graph (or
+        """Until the series publishers have matched every subscriber in the graph (or
         SERIES_MATCH_WAIT_S): the graph cache learns of a new subscription before DDS matches it.
-        One cheap check once they agree (the steady state)."""
-        topic = self._series_pub.topic_name
+        One cheap check each once they agree (the steady state)."""
         deadline = time.monotonic() + SERIES_MATCH_WAIT_S
-        while (self._series_pub.get_subscription_count() < self.count_subscribers(topic)
-               and time.monotonic() < deadline and not self._shutting_down()):
-            time.sleep(0.01)
+        for pub in (self._state_series_pub, self._series_pub):
+            while (pub.get_subscription_count() < self.count_subscribers(pub.topic_name)
+                   and time.monotonic() < deadline and not self._shutting_down()):
+                time.sleep(0.01)
 
     def _execute_blocking(self, goal_handle):
         with self._trial_lock:        # one trial at a time per worker; later goals wait here
@@ -420,7 +434,10 @@ class SimNode(Node):
                 series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
                                            run_start=run_start, candidate_offset=candidate_offset)
                 self._sim_clock = stamp_to_s(series.header.stamp)
+                states = pub.run_series(run_duration(out))
                 self._await_series_matches()
+                if states is not None:
+                    self._state_series_pub.publish(states)
                 self._series_pub.publish(series)
                 closed = series.last_in_trial
                 goal_handle.publish_feedback(ExecuteGait.Feedback(

@@ -1,6 +1,12 @@
 """The sim node's per-sample streams of one trial (``joint_states``, ``foot_pressure``, poses on
-/tf) and the real-time pacing: the trial runner's ``on_sample`` callback. Publishes through the
-node's publishers; builds no node of its own."""
+/tf), their per-run batch (``robot_state_series``) and the real-time pacing: the trial runner's
+``on_sample`` callback. Publishes through the node's publishers; builds no node of its own.
+
+rclpy's cost is per message (building it, converting it to C, serialising it into the DDS
+writer's history), and it is paid whether or not anyone reads. So each run's stream samples go
+out as ONE ``RobotStateSeries`` (what the run recorder bags), and a live stream is published
+only while it has a subscriber (a viewer), which is checked every ``LIVE_CHECK_EVERY`` samples.
+"""
 from __future__ import annotations
 
 import array
@@ -13,13 +19,19 @@ from sensor_msgs.msg import JointState
 from gait_interfaces.msg import FootPressure
 
 from . import trial as trial_mod
+from .sim_messages import state_series
 from .trajectories import set_stamp
+
+#: Control samples between two checks whether a live stream has a subscriber: one fall-check
+#: block (0.25 s simulated), so a viewer that subscribes mid-run gets samples from the next block.
+LIVE_CHECK_EVERY = trial_mod.TrialRunner.FALL_CHECK_EVERY
 
 
 class StreamPublisher:
     """The per-sample streams of one trial, for viewers and bags: every ``every_js``-th control
-    sample on ``joint_states`` and every ``every_fp``-th on ``foot_pressure`` (0 = off), and
-    the real-time pacing. No verdict depends on them (the monitor reads the series).
+    sample on ``joint_states`` and every ``every_fp``-th on ``foot_pressure`` (0 = off) while
+    the stream has a subscriber, the same samples batched per run (``run_series``), and the
+    real-time pacing. No verdict depends on them (the monitor reads the series).
 
     Message objects are reused: the JointState's three arrays are the message's own
     ``array.array`` buffers, written through numpy views, so a publish converts nothing.
@@ -48,6 +60,10 @@ class StreamPublisher:
         self.count = 0                # on_sample calls in the current run
         self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
         self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
+        self.live_js = self.live_fp = self.live_tf = False   # the stream has a subscriber
+        self._next_check = 0          # sample index of the next subscriber check
+        self._joint_names = tuple(joint_names)
+        self._rows: list = []         # the current run's batched samples (see run_series)
 
     @property
     def wants_samples(self) -> bool:
@@ -74,11 +90,43 @@ class StreamPublisher:
         self.sim0 = sim_clock
         self.wall0 = time.perf_counter()
 
+    @property
+    def batching(self) -> bool:
+        """Whether the runs' stream samples are batched into a RobotStateSeries (a stream is on)."""
+        return bool(self.every_fp or self.every_js)
+
     def start_run(self, k: int, sim_clock: float) -> None:
         self.fp.repetition = k
         self.base_time = sim_clock
         self.last_time = 0.0
         self.count = 0
+        self._rows = []
+        self._next_check = 0
+
+    def _check_live(self) -> None:
+        node = self.node
+        self.live_js = bool(self.every_js) and node._js_pub.get_subscription_count() > 0
+        self.live_fp = bool(self.every_fp) and node._fp_pub.get_subscription_count() > 0
+        self.live_tf = bool(self.every_tf) and node._tf_pub.get_subscription_count() > 0
+
+    def run_series(self, end_time: float):
+        """The current run's RobotStateSeries (None when no stream is on): every sample either
+        stream is decimated to; ``end_time`` [s since the run start] = the run's last sample
+        (header stamp, as the run's FootPressureSeries)."""
+        if not self.batching:
+            return None
+        rows = self._rows
+        j = len(self._joint_names)
+        if rows:
+            index, times, phase, qpos, qvel, torque, press = zip(*rows)
+        else:
+            index = times = phase = ()
+            qpos = qvel = torque = press = np.zeros((0, j))
+        msg = state_series(self.fp.trial_id, self.fp.repetition, self.base_time, self._joint_names,
+                           self.every_js, self.every_fp, index, times, phase, np.reshape(qpos, (-1, j)),
+                           np.reshape(qvel, (-1, j)), np.reshape(torque, (-1, j)), np.reshape(press, (-1, 4)))
+        set_stamp(msg.header.stamp, self.base_time + end_time)
+        return msg
 
     def run_clock(self) -> float:
         """Node sim time [s] of the last sample seen in the current run."""
@@ -91,14 +139,21 @@ class StreamPublisher:
         self.count += 1
         self.last_time = s.time
         t = self.base_time + s.time
-        if self.every_js and not i % self.every_js:
+        if i >= self._next_check:
+            self._check_live()
+            self._next_check = i + LIVE_CHECK_EVERY
+        on_js = bool(self.every_js) and not i % self.every_js
+        on_fp = bool(self.every_fp) and not i % self.every_fp
+        if on_js or on_fp:
+            self._rows.append((i, s.time, s.phase, s.qpos, s.qvel, s.torque, s.pressures))
+        if on_js and self.live_js:
             js = self.js
             set_stamp(js.header.stamp, t)
             self._pos_np[:] = s.qpos
             self._vel_np[:] = s.qvel
             self._eff_np[:] = s.torque
             self.node._js_pub.publish(js)
-        if self.every_fp and not i % self.every_fp:
+        if on_fp and self.live_fp:
             fp = self.fp
             set_stamp(fp.header.stamp, t)
             fp.phase = int(s.phase)
@@ -106,7 +161,7 @@ class StreamPublisher:
             fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
                 float(p[0]), float(p[1]), float(p[2]), float(p[3]))
             self.node._fp_pub.publish(fp)
-        if self.every_tf and not i % self.every_tf and s.base is not None:
+        if self.live_tf and not i % self.every_tf and s.base is not None:
             self.node.publish_poses(s.base, s.qpos, t)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf

@@ -421,10 +421,15 @@ def test_real_walk_csv_as_initial_gait(ros_context, executor, spin, shared_dir):
 
 
 class _FakePublisher:
-    """Records (stamp, content) of every message published (the publisher reuses its messages)."""
+    """Records (stamp, content) of every message published (the publisher reuses its messages);
+    ``subscribers``: what ``get_subscription_count`` reports."""
 
-    def __init__(self):
+    def __init__(self, subscribers=1):
         self.got = []
+        self.subscribers = subscribers
+
+    def get_subscription_count(self):
+        return self.subscribers
 
     def publish(self, msg):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -435,10 +440,11 @@ class _FakePublisher:
                              msg.left_back, msg.right_front, msg.right_back))
 
 
-def _streams(runner, every_fp, every_js, sample_every):
-    """What StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every."""
+def _streams(runner, every_fp, every_js, sample_every, subscribers=1):
+    """What StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every,
+    with ``subscribers`` on each stream."""
     class Node:
-        _js_pub, _fp_pub = _FakePublisher(), _FakePublisher()
+        _js_pub, _fp_pub = _FakePublisher(subscribers), _FakePublisher(subscribers)
     node = Node()
     pub = StreamPublisher(node, runner.joint_names)
     pub.start_trial("t", every_fp, every_js, 0.0, 0.0)
@@ -463,11 +469,32 @@ def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(ev
     assert pub.last_time == n / runner.control_rate                # the run's last sample was seen
     if fp:   # the first sample is published, stamped run start + 10 ms
         assert fp[0][0] == (12, 510_000_000)
+    # the run's RobotStateSeries holds exactly the samples the streams carried
+    # (gait_recorder's tests rebuild the very messages from it)
+    series = pub.run_series(pub.last_time)
+    assert (series.joint_states_every, series.foot_pressure_every) == (every_js, every_fp)
+    assert tuple(series.name) == tuple(runner.joint_names)
+    idx = np.asarray(series.index)
+    pos = np.asarray(series.position).reshape(len(idx), len(series.name))
+    on_js = np.flatnonzero(idx % every_js == 0) if every_js else []
+    on_fp = np.flatnonzero(idx % every_fp == 0) if every_fp else []
+    assert [tuple(pos[k]) for k in on_js] == [m[1] for m in js]
+    assert [series.left_front[k] for k in on_fp] == [m[4] for m in fp]
+    assert [series.phase[k] for k in on_fp] == [m[3] for m in fp]
+
+
+def test_stream_publisher_publishes_live_only_with_a_subscriber_and_batches_either_way():
+    runner = trial_mod.TrialRunner()
+    fp, js, pub = _streams(runner, 4, 4, None)
+    fp0, js0, pub0 = _streams(runner, 4, 4, None, subscribers=0)
+    assert fp and js and fp0 == [] and js0 == []                   # nobody listens: nothing published
+    a, b = pub.run_series(pub.last_time), pub0.run_series(pub0.last_time)
+    assert len(a.stamps) == len(b.stamps) == len(js) and list(a.position) == list(b.position)
 
 
 def test_stream_publisher_without_streams_wants_no_samples_unless_paced():
     pub = StreamPublisher(None, model_mod.ALL_JOINTS)
     pub.start_trial("t", 0, 0, 0.0, 0.0)
-    assert not pub.wants_samples
+    assert not pub.wants_samples and pub.run_series(1.0) is None
     pub.start_trial("t", 0, 0, 2.0, 0.0)
     assert pub.wants_samples and pub.sample_every == 1            # pacing alone: every sample

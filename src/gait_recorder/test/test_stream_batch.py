@@ -1,0 +1,77 @@
+"""stream_batch: bulk serialization of a run's stream messages from its RobotStateSeries."""
+import array
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from gait_interfaces.msg import FootPressure
+from gait_recorder.stream_batch import RowSerializer, StreamExpander
+
+
+def test_row_serializer_matches_rclpy_for_every_row():
+    rng = np.random.default_rng(3)
+    names = ["j%d" % k for k in range(7)] + ["a_longer_joint_name"]   # names of several paddings
+    template = JointState(name=names)
+    template.position, template.velocity, template.effort = (array.array("d", bytes(64)) for _ in range(3))
+    vec = (np.dtype("<f8"), 8)
+    ser = RowSerializer(template, {"header.stamp.sec": (np.dtype("<i4"), 1),
+                                   "header.stamp.nanosec": (np.dtype("<u4"), 1),
+                                   "position": vec, "velocity": vec, "effort": vec})
+    n = 50
+    cols = {"header.stamp.sec": rng.integers(0, 2 ** 31, n), "header.stamp.nanosec": rng.integers(0, 10 ** 9, n),
+            "position": rng.normal(size=(n, 8)), "velocity": rng.normal(size=(n, 8)),
+            "effort": rng.normal(size=(n, 8))}
+    rows = ser.serialize(cols)
+    assert len(rows) == n
+    for k, data in enumerate(rows):
+        expected = JointState(name=names, position=list(cols["position"][k]), velocity=list(cols["velocity"][k]),
+                              effort=list(cols["effort"][k]))
+        expected.header.stamp.sec, expected.header.stamp.nanosec = (int(cols["header.stamp.sec"][k]),
+                                                                    int(cols["header.stamp.nanosec"][k]))
+        assert deserialize_message(data, JointState) == expected
+        assert len(data) == len(serialize_message(expected))
+
+
+def test_row_serializer_refuses_what_it_cannot_patch():
+    with pytest.raises(ValueError, match="position: the message size depends on its value"):
+        RowSerializer(JointState(), {"position": (np.dtype("<f8"), 3)})     # the template has 0 elements
+    ser = RowSerializer(FootPressure(trial_id="x"), {"left_front": (np.dtype("<f8"), 1)})
+    with pytest.raises(ValueError, match="no values for"):
+        ser.serialize({})
+
+
+def test_a_sim_run_rebuilt_from_its_series_equals_the_live_streams():
+    """A real trial-runner run through the sim's StreamPublisher (with a subscriber on each
+    stream): the messages rebuilt from its RobotStateSeries equal the ones published live."""
+    from gait_sim_node import trial
+    from gait_sim_node.streams import StreamPublisher
+
+    class _Pub:
+        def __init__(self):
+            self.got = []
+
+        def get_subscription_count(self):
+            return 1
+
+        def publish(self, msg):
+            self.got.append(deserialize_message(serialize_message(msg), type(msg)))
+
+    class _Node:
+        _js_pub, _fp_pub = _Pub(), _Pub()
+
+    runner = trial.TrialRunner()
+    node = _Node()
+    pub = StreamPublisher(node, runner.joint_names)
+    pub.start_trial("trial-7", 4, 10, 0.0, 0.0)
+    pub.start_run(3, 123.456)
+    runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=5, on_sample=pub.on_sample,
+               sample_every=pub.sample_every)
+    series = pub.run_series(pub.last_time)
+    expander = StreamExpander()
+    js = [deserialize_message(b, JointState) for b in expander.joint_states(series)]
+    fp = [deserialize_message(b, FootPressure) for b in expander.foot_pressure(series)]
+    assert len(js) == len(node._js_pub.got) > 10 and len(fp) == len(node._fp_pub.got) > 10
+    assert js == node._js_pub.got
+    assert fp == node._fp_pub.got
