@@ -52,7 +52,10 @@ def test_robot_description_and_poses_live_and_in_the_bag(own_domain, ros_context
     late = None
     try:
         assert client.wait_for_server(timeout_sec=10.0)
-        assert spin(executor, lambda: sim.count_subscribers("/tf") >= 2, 10.0), "recorder/viewer not on /tf"
+        assert spin(executor, lambda: sim.count_subscribers("/tf") >= 1, 10.0), "viewer not on /tf"
+        # the recorder bags /tf from the run's robot_state_series, without a subscription of its own
+        assert spin(executor, lambda: sim.count_subscribers("/sim0/robot_state_series") >= 1, 10.0)
+        assert sim.count_subscribers("/tf") == 1
         # --- the URDF is latched: a subscriber that comes late still gets it
         descriptions: list[String] = []
         late = rclpy.create_node("late_viewer", context=ros_context)
@@ -77,7 +80,7 @@ def test_robot_description_and_poses_live_and_in_the_bag(own_domain, ros_context
         assert res.result().result.runs == 1
         expected = sim.tf_published - 1                      # all but the start-up pose
         assert spin(executor, lambda: len(tf_live) - n_before >= expected, 10.0)
-        spin(executor, lambda: False, 0.2)                   # the recorder's next drain
+        spin(executor, lambda: False, 0.2)                   # the run's robot_state_series
         recorder.stop()
     finally:
         executor.shutdown(timeout_sec=5.0)

@@ -5,20 +5,19 @@ patterns, default ``["*"]``, matched at run time, :mod:`gait_sim_node.namespaces
 (one message per run: the run's whole pressure series, reliable), to ``/stability_verdict``,
 ``/optimization_progress`` and the latched ``/robot_gait`` and ``/human_reference``, and, for
 viewers (RViz2, Foxglove), to every worker's latched ``<ns>/robot_description`` (the URDF) and
-to ``/tf`` (the workers' link poses, a stream drained like the others); while a recording is
-open (``start(path)`` .. ``stop()``, called by the optimizer node in the same process) every
-message goes to a :class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
+to each run's ``<ns>/robot_state_series`` (below); while a recording is open (``start(path)``
+.. ``stop()``, called by the optimizer node in the same process) every message goes to a :class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
 messages are written when a recording starts, so every bag is self-contained (a bag opened in
 Foxglove has the URDF from its first moment). ``tf2_msgs/msg/TFMessage`` and
 ``std_msgs/msg/String`` are in rosbags' Jazzy typestore, so they need no registration (the
 gait_interfaces types are registered from their .msg files, ``recording.make_typestore``).
 
-The per-sample streams ``<ns>/joint_states`` and ``<ns>/foot_pressure`` are bagged from each
-run's ``<ns>/robot_state_series`` (one reliable message per run that holds every sample the
-streams are decimated to): :mod:`gait_recorder.stream_batch` rebuilds the stream messages
-from it, so the bag has every sample (a best-effort stream may drop some), and the recorder
-does not subscribe to the streams, which a worker then does not publish at all unless a viewer
-listens (rclpy pays per published message whether or not anyone reads it:
+The per-sample streams ``<ns>/joint_states``, ``<ns>/foot_pressure`` and ``/tf`` are bagged
+from each run's ``<ns>/robot_state_series`` (one reliable message per run that holds every
+sample the streams are decimated to): :mod:`gait_recorder.stream_batch` rebuilds the stream
+messages from it, so the bag has every sample (a best-effort stream may drop some), and the
+recorder does not subscribe to the streams, which a worker then does not publish at all unless
+a viewer listens (rclpy pays per published message whether or not anyone reads it:
 ``gait_sim_node.streams``). Their bag stamps are the series' receive time.
 
 Parameter ``bag_format`` (string, ``mcap`` by default, or ``sqlite3``): the storage of the
@@ -27,25 +26,18 @@ a value outside the choices is refused. MCAP keeps every complete 1 MiB chunk of
 process is killed; sqlite3 keeps nothing then (see ``recording``'s docstring).
 
 A node of its own (not subscriptions of the optimizer) so that the graph can spin it in a
-lean single-threaded executor. ``/tf`` is not dispatched one executor callback per message:
-rclpy's executor costs a few hundred microseconds of GIL time per callback (with the stream
-callbacks the recorder was once the graph's largest cost: 0.39 evaluations/s with them vs 1.02
-without, benchmarks/bench_graph.py). Its subscription lives on a helper node that no executor
-spins, and a timer of the recorder drains it every ``STREAM_DRAIN_PERIOD_S`` (every queued
-message taken in one go; the bag stamp is the middleware's receive time).
-``rclpy.experimental.EventsExecutor`` (rclpy 7.1, Jazzy) was tried instead and does not work
-here: a publish in the same process deadlocks, and a subscription fed from another process
-never fires.
+lean single-threaded executor: one callback per run and per event, none per stream sample (an
+executor callback costs a few hundred microseconds of GIL time; with a callback per stream
+message the recorder was once the graph's largest cost: 0.39 evaluations/s with them vs 1.02
+without, benchmarks/bench_graph.py).
 """
 from __future__ import annotations
 
 import pathlib
 import threading
-import time
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -67,18 +59,7 @@ def _type_name(cls) -> str:
 
 _JOINT_STATE_TYPE = _type_name(JointState)
 _FOOT_PRESSURE_TYPE = _type_name(FootPressure)
-
-
-def _never_called(_data) -> None:   # the stream subscriptions are drained, never dispatched
-    pass
-
-
-#: The series as gait_sim_node publishes it (reliable: the bag holds every run's full series).
-#: SERIES_QOS (gait_sim_node.qos) is also the one gait_sim_node publishes with.
-# Best effort + deep queue: compatible with any publisher, drops nothing in a burst (or between drains).
-STREAM_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
-#: s (wall) between two drains of the stream subscriptions.
-STREAM_DRAIN_PERIOD_S = 0.05
+_TF_TYPE = _type_name(TFMessage) if TFMessage is not None else ""
 
 
 class RunRecorder(Node):
@@ -106,33 +87,20 @@ class RunRecorder(Node):
         self._latched_topics: set = set()
         self.recorded_topics: list = []
         self._expander = StreamExpander()
-        # the streams: subscriptions of a helper node that is never spun, drained by a timer
-        self._stream_node = Node(f"{self.get_name()}_streams", context=self.context,
-                                 start_parameter_services=False)
-        self._drain_lock = threading.Lock()
-        self._streams: list = []
         for topic, cls, qos in [("/stability_verdict", StabilityVerdict, EVENT_QOS),
                                 ("/optimization_progress", OptimizationProgress, EVENT_QOS),
                                 ("/robot_gait", JointTrajectory, LATCHED_QOS),
                                 ("/human_reference", JointTrajectory, LATCHED_QOS)]:
             self._subscribe(topic, cls, qos)
         if TFMessage is not None:
-            # one /tf for every worker (their frames carry the worker's prefix, e.g. sim1/chest)
-            self._subscribe_stream("/tf", TFMessage)
+            self.recorded_topics.append("/tf")      # from the workers' robot_state_series
         self.watcher = SeriesWatcher(self, patterns, self._record_namespace)
-        self.create_timer(STREAM_DRAIN_PERIOD_S, self.drain_streams)
 
     def _subscribe(self, topic: str, cls, qos) -> None:
         if qos is LATCHED_QOS:
             self._latched_topics.add(topic)
         self.create_subscription(cls, topic, lambda data, t=topic, ty=_type_name(cls): self._on_message(t, ty, data),
                                  qos, raw=True)
-        self.recorded_topics.append(topic)
-
-    def _subscribe_stream(self, topic: str, cls) -> None:
-        with self._drain_lock:
-            self._streams.append((self._stream_node.create_subscription(cls, topic, _never_called, STREAM_QOS, raw=True),
-                                  topic, _type_name(cls)))
         self.recorded_topics.append(topic)
 
     def _record_namespace(self, ns: str) -> None:
@@ -157,6 +125,9 @@ class RunRecorder(Node):
             batches = [(fp_topic, _FOOT_PRESSURE_TYPE, self._expander.foot_pressure(msg))]
             if js_topic:
                 batches.append((js_topic, _JOINT_STATE_TYPE, self._expander.joint_states(msg)))
+            if TFMessage is not None:
+                # one /tf for every worker (their frames carry the worker's prefix, e.g. sim1/chest)
+                batches.append(("/tf", _TF_TYPE, self._expander.tf(msg)))
             for topic, msgtype, rows in batches:
                 for data in rows:
                     recorder.write(topic, msgtype, data, stamp)
@@ -192,33 +163,6 @@ class RunRecorder(Node):
         except Exception as exc:  # a recording problem must not take the executor down
             self.get_logger().error(f"recording {topic} failed: {exc}", throttle_duration_sec=5.0)
 
-    def drain_streams(self) -> int:
-        """Take every queued stream message and write it to the open bag (dropped when none is
-        open); returns the number taken."""
-        n = 0
-        with self._drain_lock:
-            recorder = self._recorder
-            for sub, topic, msgtype in self._streams:
-                while True:
-                    try:
-                        with sub.handle:
-                            got = sub.handle.take_message(sub.msg_type, True)
-                    except Exception:   # destroyed (shutdown): nothing more to take
-                        break
-                    if got is None:
-                        break
-                    n += 1
-                    if recorder is None:
-                        continue
-                    data, info = got
-                    stamp = int(info.get("received_timestamp", 0)) if isinstance(info, dict) else 0
-                    try:
-                        recorder.write(topic, msgtype, data, stamp if stamp > 0 else time.time_ns())
-                    except Exception as exc:  # a recording problem must not take the executor down
-                        self.get_logger().error(f"recording {topic} failed: {exc}", throttle_duration_sec=5.0)
-                        break
-        return n
-
     @property
     def recording(self) -> bool:
         return self._recorder is not None
@@ -228,7 +172,6 @@ class RunRecorder(Node):
         writing into it."""
         from gait_recorder.recording import BagRecorder
         self.stop()
-        self.drain_streams()            # stream samples from before the recording are not its own
         recorder = BagRecorder(path, storage=self.bag_format)
         stamp = self.get_clock().now().nanoseconds
         with self._lock:
@@ -241,8 +184,7 @@ class RunRecorder(Node):
 
     def stop(self) -> None:
         """Finalise the open bag (idempotent)."""
-        self.drain_streams()            # what has arrived up to now still belongs to this bag
-        with self._drain_lock:
+        with self._lock:
             recorder, self._recorder = self._recorder, None
         if recorder is not None:
             try:
@@ -252,9 +194,6 @@ class RunRecorder(Node):
             self.get_logger().info(f"bag closed: {recorder.path} ({recorder.message_count} messages)")
 
     def destroy_node(self) -> None:
-        """Close an open bag, then destroy the helper node of the stream subscriptions and this node."""
+        """Close an open bag, then destroy the node."""
         self.stop()
-        with self._drain_lock:
-            self._streams = []
-            self._stream_node.destroy_node()
         super().destroy_node()

@@ -1,5 +1,5 @@
-"""A run's ``RobotStateSeries`` (one message) -> the ``<ns>/joint_states`` and ``<ns>/foot_pressure``
-messages the per-sample streams would have carried, serialized, for the bag.
+"""A run's ``RobotStateSeries`` (one message) -> the ``<ns>/joint_states``, ``<ns>/foot_pressure``
+and ``/tf`` messages the per-sample streams would have carried, serialized, for the bag.
 
 The sim publishes a run's stream samples as one message (rclpy's cost is per message); the bag
 keeps the per-sample topics that ROS tools and DESIGN.md expect. Serializing ~300 messages per
@@ -116,6 +116,27 @@ class StreamExpander:
     def __init__(self) -> None:
         self._js: dict[tuple, RowSerializer] = {}
         self._fp: tuple[str, RowSerializer] | None = None
+        self._tf: dict[tuple, object] = {}
+
+    def tf(self, series) -> list[bytes]:
+        """The serialized ``tf2_msgs/TFMessage`` of every sample on the /tf grid (the sim's own
+        template, ``gait_sim_node.sim_messages.TfTemplate``, filled for all of them at once)."""
+        every = int(series.tf_every)
+        frames = tuple(zip(series.tf_parent, series.tf_child))
+        if not every or not frames:
+            return []
+        idx = np.frombuffer(series.index, dtype=np.uint32)
+        sel = np.flatnonzero(idx % every == 0)
+        values = np.frombuffer(series.tf_transforms, dtype=float).reshape(-1, len(frames), 7)
+        if len(values) != len(sel):
+            raise ValueError(f"robot_state_series: {len(values)} poses for {len(sel)} samples on the /tf grid")
+        if not len(sel):
+            return []
+        template = self._tf.get(frames)
+        if template is None:
+            from gait_sim_node.sim_messages import TfTemplate
+            template = self._tf[frames] = TfTemplate(frames)
+        return template.fill_rows(values, _stamps_ns(series)[sel])
 
     def joint_states(self, series) -> list[bytes]:
         """The serialized ``sensor_msgs/JointState`` of every sample on the /joint_states grid."""

@@ -46,25 +46,37 @@ def test_a_sim_run_rebuilt_from_its_series_equals_the_live_streams():
     """A real trial-runner run through the sim's StreamPublisher (with a subscriber on each
     stream): the messages rebuilt from its RobotStateSeries equal the ones published live."""
     from gait_sim_node import trial
+    from gait_sim_node.sim_messages import TfTemplate
     from gait_sim_node.streams import StreamPublisher
+    from gait_sim_node.urdf import RobotFrames
+    tf2_msgs = pytest.importorskip("tf2_msgs.msg")
 
     class _Pub:
-        def __init__(self):
-            self.got = []
+        def __init__(self, msg_type=None):
+            self.got, self.msg_type = [], msg_type
 
         def get_subscription_count(self):
             return 1
 
-        def publish(self, msg):
-            self.got.append(deserialize_message(serialize_message(msg), type(msg)))
-
-    class _Node:
-        _js_pub, _fp_pub = _Pub(), _Pub()
+        def publish(self, msg):     # a message, or serialized bytes (the /tf template)
+            if isinstance(msg, bytes):
+                self.got.append(deserialize_message(msg, self.msg_type))
+            else:
+                self.got.append(deserialize_message(serialize_message(msg), type(msg)))
 
     runner = trial.TrialRunner()
+
+    class _Node:
+        _js_pub, _fp_pub, _tf_pub = _Pub(), _Pub(), _Pub(tf2_msgs.TFMessage)
+        frames = RobotFrames(runner.model, prefix="sim3/", joint_names=runner.joint_names)
+        template = TfTemplate(frames.frames)
+
+        def publish_transforms(self, transforms, stamp_s):
+            self._tf_pub.publish(self.template.fill(transforms, stamp_s))
+
     node = _Node()
     pub = StreamPublisher(node, runner.joint_names)
-    pub.start_trial("trial-7", 4, 10, 0.0, 0.0)
+    pub.start_trial("trial-7", 4, 10, 0.0, 0.0, every_tf=6)
     pub.start_run(3, 123.456)
     runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=5, on_sample=pub.on_sample,
                sample_every=pub.sample_every)
@@ -72,6 +84,10 @@ def test_a_sim_run_rebuilt_from_its_series_equals_the_live_streams():
     expander = StreamExpander()
     js = [deserialize_message(b, JointState) for b in expander.joint_states(series)]
     fp = [deserialize_message(b, FootPressure) for b in expander.foot_pressure(series)]
+    tf = [deserialize_message(b, tf2_msgs.TFMessage) for b in expander.tf(series)]
     assert len(js) == len(node._js_pub.got) > 10 and len(fp) == len(node._fp_pub.got) > 10
+    assert len(tf) == len(node._tf_pub.got) > 10
     assert js == node._js_pub.got
     assert fp == node._fp_pub.got
+    assert tf == node._tf_pub.got
+    assert tf[0].transforms[0].child_frame_id == "sim3/chest"

@@ -102,23 +102,29 @@ def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> Foot
 
 
 def state_series(trial_id: str, repetition: int, run_start: float, joint_names, every_js: int, every_fp: int,
-                 index, times, phase, qpos, qvel, torque, pressures) -> RobotStateSeries:
+                 index, times, phase, qpos, qvel, torque, pressures, every_tf: int = 0, tf_frames=(),
+                 tf_transforms=None) -> RobotStateSeries:
     """The RobotStateSeries of one run (RobotStateSeries.msg): the samples the streams are
     decimated to, in one message.
 
     Args:
         run_start: the node's simulated time [s] at the run's start.
         joint_names: (J,) names of the columns of ``qpos`` / ``qvel`` / ``torque``.
-        every_js, every_fp: the /joint_states and /foot_pressure decimations (0 = that stream off).
+        every_js, every_fp, every_tf: the /joint_states, /foot_pressure and /tf decimations (0 =
+            that stream off).
         index: (N,) control sample indices within the run; times: (N,) [s since run_start];
         phase: (N,) FootPressure.PHASE_*; qpos, qvel, torque: (N, J) [rad, rad/s, N m];
         pressures: (N, 4) [N] LF, LB, RF, RB.
+        tf_frames: (F,) ``(parent, child)`` frame pairs; tf_transforms: (M, F, 7) x y z qx qy qz qw
+            of the M samples with ``index % every_tf == 0``.
     Returns:
         The message; header stamp = run_start + times[-1] (run_start when N = 0).
     """
     times = np.asarray(times, dtype=float)
     msg = RobotStateSeries(trial_id=trial_id, repetition=int(repetition), name=list(joint_names),
-                           joint_states_every=int(every_js), foot_pressure_every=int(every_fp))
+                           joint_states_every=int(every_js), foot_pressure_every=int(every_fp),
+                           tf_every=int(every_tf), tf_parent=[p for p, _ in tf_frames],
+                           tf_child=[c for _, c in tf_frames])
     set_stamp(msg.header.stamp, run_start + (float(times[-1]) if len(times) else 0.0))
     set_stamp(msg.run_start, run_start)
 
@@ -131,6 +137,8 @@ def state_series(trial_id: str, repetition: int, run_start: float, joint_names, 
     msg.position, msg.velocity, msg.effort = (col(v, "d", float) for v in (qpos, qvel, torque))
     p = np.asarray(pressures, dtype=float).reshape(-1, 4)
     msg.left_front, msg.left_back, msg.right_front, msg.right_back = (col(p[:, k], "d", float) for k in range(4))
+    if tf_transforms is not None:
+        msg.tf_transforms = col(tf_transforms, "d", float)
     return msg
 
 
@@ -192,3 +200,16 @@ class TfTemplate:
         self._u8[self._stamp_idx] = self._stamp_u8
         self._u8[self._value_idx] = np.ascontiguousarray(transforms, dtype="<f8").reshape(-1).view(np.uint8)
         return bytes(self.buffer)
+
+    def fill_rows(self, transforms: np.ndarray, stamps_ns: np.ndarray) -> list[bytes]:
+        """Many serialized messages at once (the run recorder's /tf from a RobotStateSeries):
+        ``transforms`` (M, n, 7) as in :meth:`fill`, message m's headers stamped ``stamps_ns[m]``
+        [int ns]."""
+        m = len(stamps_ns)
+        rows = np.tile(self._u8, (m, 1))
+        ns = np.asarray(stamps_ns, dtype=np.int64)
+        stamp = np.empty((m, 2), dtype="<u4")
+        stamp[:, 0], stamp[:, 1] = ns // 1_000_000_000, ns % 1_000_000_000
+        rows[:, self._stamp_idx.reshape(-1)] = np.tile(stamp.view(np.uint8), (1, self.n))
+        rows[:, self._value_idx] = np.ascontiguousarray(transforms, dtype="<f8").reshape(m, -1).view(np.uint8)
+        return [r.tobytes() for r in rows]

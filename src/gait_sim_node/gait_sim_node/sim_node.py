@@ -261,8 +261,11 @@ class SimNode(Node):
     def publish_poses(self, base_qpos, joint_q, stamp_s: float) -> None:
         """Publish every link's transform on /tf for one state (``base_qpos``: the free joint's
         7 qpos; ``joint_q``: joint angles in the runner's order), stamped ``stamp_s`` [s sim]."""
-        values = self.frames.transforms(base_qpos, joint_q, out=self._tf_values)
-        self._tf_pub.publish(self._tf_template.fill(values, stamp_s))
+        self.publish_transforms(self.frames.transforms(base_qpos, joint_q, out=self._tf_values), stamp_s)
+
+    def publish_transforms(self, transforms, stamp_s: float) -> None:
+        """Publish ``transforms`` ((F, 7), ``frames.transforms``' rows) on /tf, stamped ``stamp_s`` [s sim]."""
+        self._tf_pub.publish(self._tf_template.fill(transforms, stamp_s))
         self.tf_published += 1
 
     # ---------------------------------------------------------------- parameters

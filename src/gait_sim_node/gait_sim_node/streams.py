@@ -64,6 +64,7 @@ class StreamPublisher:
         self._next_check = 0          # sample index of the next subscriber check
         self._joint_names = tuple(joint_names)
         self._rows: list = []         # the current run's batched samples (see run_series)
+        self._tf_rows: list = []      # the current run's poses, (F, 7) each
 
     @property
     def wants_samples(self) -> bool:
@@ -93,7 +94,7 @@ class StreamPublisher:
     @property
     def batching(self) -> bool:
         """Whether the runs' stream samples are batched into a RobotStateSeries (a stream is on)."""
-        return bool(self.every_fp or self.every_js)
+        return bool(self.every_fp or self.every_js or self.every_tf)
 
     def start_run(self, k: int, sim_clock: float) -> None:
         self.fp.repetition = k
@@ -101,6 +102,7 @@ class StreamPublisher:
         self.last_time = 0.0
         self.count = 0
         self._rows = []
+        self._tf_rows = []
         self._next_check = 0
 
     def _check_live(self) -> None:
@@ -122,9 +124,11 @@ class StreamPublisher:
         else:
             index = times = phase = ()
             qpos = qvel = torque = press = np.zeros((0, j))
+        frames = self.node.frames.frames if self.every_tf else ()
         msg = state_series(self.fp.trial_id, self.fp.repetition, self.base_time, self._joint_names,
                            self.every_js, self.every_fp, index, times, phase, np.reshape(qpos, (-1, j)),
-                           np.reshape(qvel, (-1, j)), np.reshape(torque, (-1, j)), np.reshape(press, (-1, 4)))
+                           np.reshape(qvel, (-1, j)), np.reshape(torque, (-1, j)), np.reshape(press, (-1, 4)),
+                           self.every_tf, frames, np.reshape(self._tf_rows, (-1, len(frames), 7)) if frames else None)
         set_stamp(msg.header.stamp, self.base_time + end_time)
         return msg
 
@@ -144,8 +148,12 @@ class StreamPublisher:
             self._next_check = i + LIVE_CHECK_EVERY
         on_js = bool(self.every_js) and not i % self.every_js
         on_fp = bool(self.every_fp) and not i % self.every_fp
-        if on_js or on_fp:
+        on_tf = bool(self.every_tf) and not i % self.every_tf and s.base is not None
+        if on_js or on_fp or on_tf:
             self._rows.append((i, s.time, s.phase, s.qpos, s.qvel, s.torque, s.pressures))
+        if on_tf:
+            poses = self.node.frames.transforms(s.base, s.qpos)
+            self._tf_rows.append(poses)
         if on_js and self.live_js:
             js = self.js
             set_stamp(js.header.stamp, t)
@@ -161,8 +169,8 @@ class StreamPublisher:
             fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
                 float(p[0]), float(p[1]), float(p[2]), float(p[3]))
             self.node._fp_pub.publish(fp)
-        if self.live_tf and not i % self.every_tf and s.base is not None:
-            self.node.publish_poses(s.base, s.qpos, t)
+        if on_tf and self.live_tf:
+            self.node.publish_transforms(poses, t)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf
             ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)
