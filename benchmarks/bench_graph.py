@@ -18,6 +18,13 @@ human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each:
                process, driven through ``evaluate_gaits`` exactly as in 3. and 4.
 
 Printed: evaluations per second of each, and ratios in one run (graph / offline; 2 / 1 workers).
+
+``--paired``: instead, for 1 and then 2 workers, ONE offline evaluator and ONE process graph stay
+up, and ``--rounds`` rounds alternate the two on the same candidates (which goes first
+alternates too). This machine's speed drifts by 10-30 % within minutes, so ratios of adjacent
+chunks are steadier than a best round of each; printed are the ratio of the totals and the
+median of the per-round ratios, and the CPU the idle graph's child processes used while the
+offline chunks ran (what they may have taken from offline).
 """
 from __future__ import annotations
 
@@ -72,6 +79,86 @@ def through_processes(alphas, repetitions, workers, rates=()):
         return _evaluate(g.optimizer, alphas, repetitions, workers)
 
 
+def _cpu_s(pids) -> float:
+    """User + system CPU seconds used so far by the processes ``pids`` (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])      # utime, stime (fields 14 and 15)
+        except OSError:
+            pass
+    return total / tick
+
+
+def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
+    """Offline and the process graph side by side, alternating chunks of ``alphas``: the two
+    lists of chunk wall times [s] and the graph children's CPU share [cores] during offline."""
+    from gait_optimizer_node import graph
+    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
+    from gait_optimizer_node.graph_eval import ProcessGraph
+    from gait_optimizer_node.local_eval import LocalEvaluator
+
+    bag_dir = tempfile.mkdtemp(prefix="bench_graph_paired_")
+    args = graph.build_parser().parse_args(["--workers", str(workers), "--bag-dir", bag_dir, *rates])
+    times = {"offline": [], "graph": []}
+    idle_cpu, idle_wall = 0.0, 0.0
+    busy: dict = {}                  # process label -> CPU s during the graph chunks
+    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=1) as ev, \
+            ProcessGraph(args) as g:
+        opt = g.optimizer
+        ref = problem_from_trajectories(*opt.wait_references(_Handle()))
+        gaits = [arrays_to_trajectory(ref.joint_names, ref.times, ref.gait(a)) for a in alphas]
+        opt.start_recording(f"paired_{workers}")
+        ev([alphas[0]])                                   # warm up: pool start, model load
+        opt.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
+                           list(range(workers)), _Handle())
+        pids = [c.proc.pid for c in g.children]
+        labels = [c.spec.label for c in g.children] + ["optimizer + recorder (this process)"]
+        for r in range(rounds):
+            for variant in (("offline", "graph") if r % 2 == 0 else ("graph", "offline")):
+                t, cpu = time.perf_counter(), _cpu_s(pids)
+                per = [_cpu_s([pid]) for pid in pids] + [_cpu_s([os.getpid()])]
+                if variant == "offline":
+                    ev.reset(1)
+                    ev(alphas)
+                else:
+                    out = opt.evaluate_gaits(gaits, [f"r{r}e{k}" for k in range(len(gaits))], repetitions,
+                                             [1000 + k for k in range(len(gaits))], _Handle())
+                    assert len(out) == len(gaits)
+                wall = time.perf_counter() - t
+                times[variant].append(wall)
+                if variant == "offline":
+                    idle_cpu += _cpu_s(pids) - cpu
+                    idle_wall += wall
+                else:
+                    after = [_cpu_s([pid]) for pid in pids] + [_cpu_s([os.getpid()])]
+                    for label, a, b in zip(labels, per, after):
+                        busy[label] = busy.get(label, 0.0) + (b - a)
+            print(f"  {workers} worker(s), round {r + 1}/{rounds}: offline {len(alphas) / times['offline'][-1]:.2f}, "
+                  f"graph {len(alphas) / times['graph'][-1]:.2f} evaluations/s", flush=True)
+    n = rounds * len(alphas)
+    return times, idle_cpu / idle_wall if idle_wall else 0.0, {k: v / n for k, v in busy.items()}
+
+
+def report_paired(n_eval, results) -> None:
+    rate = {}
+    for w, (times, idle, busy) in results.items():
+        off, gr = n_eval * len(times["offline"]) / sum(times["offline"]), n_eval * len(times["graph"]) / sum(times["graph"])
+        per_round = [o / g for o, g in zip(times["offline"], times["graph"])]     # graph rate / offline rate
+        rate[w] = (off, gr)
+        print(f"  {w} worker(s): offline {off:.3f}, process graph {gr:.3f} evaluations/s (totals over "
+              f"{len(times['graph'])} rounds); graph / offline = {gr / off:.3f} (totals), "
+              f"{float(np.median(per_round)):.3f} (median of rounds, range {min(per_round):.3f}-{max(per_round):.3f}); "
+              f"{1 / gr:.3f} s per evaluation through the graph; the idle graph's children used "
+              f"{idle:.3f} cores during the offline chunks")
+        print("    CPU ms per evaluation through the graph: " + ", ".join(f"{k} {1e3 * v:.0f}" for k, v in busy.items()))
+    if 1 in rate and 2 in rate:
+        print(f"  2 / 1 workers: offline {rate[2][0] / rate[1][0]:.2f}, process graph {rate[2][1] / rate[1][1]:.2f}")
+
+
 def through_graph(alphas, repetitions, workers, rates=()):
     import rclpy
     from rclpy.context import Context
@@ -106,6 +193,8 @@ def main() -> None:
                    help="graph's --tf-rate (Hz sim time; 0 = no /tf); default the graph's (5)")
     p.add_argument("--no-processes", action="store_true", help="skip the process-per-node variants")
     p.add_argument("--no-single-process", action="store_true", help="skip the one-process graph variants")
+    p.add_argument("--paired", action="store_true",
+                   help="offline vs the process graph only, both kept up, alternating chunks (module doc)")
     args = p.parse_args()
     from gait_optimizer_node.graph_eval import stream_arguments
     rates_args = stream_arguments(args.publish_rate, args.joint_states_rate, args.tf_rate)
@@ -114,6 +203,12 @@ def main() -> None:
     from gait_sim_node.method import SEQUENCE_CYCLES
     problem, gait = load_problem([], SEQUENCE_CYCLES)
     alphas = [np.full(len(problem.group_names), 0.02 * k) for k in range(args.evaluations)]
+    if args.paired:
+        results = {w: paired(problem, gait, alphas, args.repetitions, w, args.rounds, rates_args) for w in (1, 2)}
+        print(f"\n{args.evaluations} candidates x {args.repetitions} runs each per chunk, graph streams "
+              f"{' '.join(rates_args) or 'at the graph defaults'}; offline and process graph alternating:")
+        report_paired(args.evaluations, results)
+        return
     variants = {
         "offline-1": lambda: offline(problem, gait, alphas, args.repetitions, 1),
         "offline-2": lambda: offline(problem, gait, alphas, args.repetitions, 2),

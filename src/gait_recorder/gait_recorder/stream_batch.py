@@ -82,6 +82,17 @@ class RowSerializer:
                 raise ValueError(f"{path}: its {size} bytes were not found in the serialized message")
             self.offsets[path] = int(found[0])
 
+    def with_template(self, template) -> "RowSerializer":
+        """The same fields over another template of the same layout (same type, same string and
+        array lengths, e.g. another trial_id of the same length): one serialization, no search.
+        Raises ValueError when the serialized size differs (the layout cannot be the same)."""
+        base = np.frombuffer(serialize_message(template), dtype=np.uint8)
+        if len(base) != len(self.template):
+            raise ValueError("the template's layout differs (serialized size)")
+        other = copy.copy(self)
+        other.template = base
+        return other
+
     def serialize(self, columns: Mapping[str, np.ndarray]) -> list[bytes]:
         """One serialized message per row: ``columns[path]`` is (N,) for a scalar field, (N, count)
         for an array field; every field of ``fields`` must be given."""
@@ -110,12 +121,13 @@ def _stamp_columns(ns: np.ndarray) -> dict:
 
 class StreamExpander:
     """Turns RobotStateSeries messages into the serialized stream messages of their samples.
-    Keeps one JointState serializer per joint-name list and the last trial's FootPressure
-    serializer (the layouts depend on the names and on the trial_id)."""
+    Keeps one JointState serializer per joint-name list and one FootPressure serializer per
+    trial_id length (the layouts depend on the names and on the trial_id's length)."""
 
     def __init__(self) -> None:
         self._js: dict[tuple, RowSerializer] = {}
         self._fp: tuple[str, RowSerializer] | None = None
+        self._fp_by_length: dict[int, RowSerializer] = {}
         self._tf: dict[tuple, object] = {}
 
     def tf(self, series) -> list[bytes]:
@@ -168,11 +180,15 @@ class StreamExpander:
         sel = np.flatnonzero(idx % every == 0)
         if not len(sel):
             return []
-        if self._fp is None or self._fp[0] != series.trial_id:   # the layout depends on trial_id
+        if self._fp is None or self._fp[0] != series.trial_id:
+            # the layout depends on the trial_id's length only: the fields are located once per length
             template = FootPressure(trial_id=series.trial_id)
-            self._fp = (series.trial_id, RowSerializer(template, {
+            known = self._fp_by_length.get(len(series.trial_id.encode()))
+            ser = known.with_template(template) if known is not None else RowSerializer(template, {
                 **_STAMP_FIELDS, "repetition": (np.dtype("<u4"), 1), "phase": (np.dtype("u1"), 1),
-                **{f: (np.dtype("<f8"), 1) for f in _FORCES}}))
+                **{f: (np.dtype("<f8"), 1) for f in _FORCES}})
+            self._fp_by_length[len(series.trial_id.encode())] = ser
+            self._fp = (series.trial_id, ser)
         cols = _stamp_columns(_stamps_ns(series)[sel])
         cols["repetition"] = np.full(len(sel), int(series.repetition))
         cols["phase"] = np.frombuffer(series.phase, dtype=np.uint8)[sel]

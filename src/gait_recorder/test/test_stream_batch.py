@@ -34,6 +34,16 @@ def test_row_serializer_matches_rclpy_for_every_row():
         assert len(data) == len(serialize_message(expected))
 
 
+def test_with_template_reuses_the_offsets_for_the_same_layout():
+    fields = {"left_front": (np.dtype("<f8"), 1), "repetition": (np.dtype("<u4"), 1)}
+    a = RowSerializer(FootPressure(trial_id="e12"), fields)
+    b = a.with_template(FootPressure(trial_id="e13"))
+    (row,) = b.serialize({"left_front": [2.5], "repetition": [7]})
+    assert deserialize_message(row, FootPressure) == FootPressure(trial_id="e13", left_front=2.5, repetition=7)
+    with pytest.raises(ValueError, match="layout differs"):
+        a.with_template(FootPressure(trial_id="e1234"))
+
+
 def test_row_serializer_refuses_what_it_cannot_patch():
     with pytest.raises(ValueError, match="position: the message size depends on its value"):
         RowSerializer(JointState(), {"position": (np.dtype("<f8"), 3)})     # the template has 0 elements
@@ -71,16 +81,16 @@ def test_a_sim_run_rebuilt_from_its_series_equals_the_live_streams():
         frames = RobotFrames(runner.model, prefix="sim3/", joint_names=runner.joint_names)
         template = TfTemplate(frames.frames)
 
-        def publish_transforms(self, transforms, stamp_s):
-            self._tf_pub.publish(self.template.fill(transforms, stamp_s))
+        def publish_poses(self, base, joint_q, stamp_s):      # as SimNode.publish_poses
+            self._tf_pub.publish(self.template.fill(self.frames.transforms(base, joint_q), stamp_s))
 
     node = _Node()
     pub = StreamPublisher(node, runner.joint_names)
     pub.start_trial("trial-7", 4, 10, 0.0, 0.0, every_tf=6)
     pub.start_run(3, 123.456)
-    runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=5, on_sample=pub.on_sample,
-               sample_every=pub.sample_every)
-    series = pub.run_series(pub.last_time)
+    (out,) = runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=5, on_sample=pub.on_sample,
+                        sample_every=pub.sample_every, capture=True)
+    series = pub.run_series(out)
     expander = StreamExpander()
     js = [deserialize_message(b, JointState) for b in expander.joint_states(series)]
     fp = [deserialize_message(b, FootPressure) for b in expander.foot_pressure(series)]

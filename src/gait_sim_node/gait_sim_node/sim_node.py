@@ -117,7 +117,7 @@ from . import urdf as urdf_mod
 from .method import SEQUENCE_CYCLES
 from .namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
-from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series, run_duration,  # noqa: F401
+from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series,  # noqa: F401
                            trajectory_to_gait, trial_close_series)
 from .sim_params import (CONTROL_RATE_HZ, DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
@@ -261,11 +261,8 @@ class SimNode(Node):
     def publish_poses(self, base_qpos, joint_q, stamp_s: float) -> None:
         """Publish every link's transform on /tf for one state (``base_qpos``: the free joint's
         7 qpos; ``joint_q``: joint angles in the runner's order), stamped ``stamp_s`` [s sim]."""
-        self.publish_transforms(self.frames.transforms(base_qpos, joint_q, out=self._tf_values), stamp_s)
-
-    def publish_transforms(self, transforms, stamp_s: float) -> None:
-        """Publish ``transforms`` ((F, 7), ``frames.transforms``' rows) on /tf, stamped ``stamp_s`` [s sim]."""
-        self._tf_pub.publish(self._tf_template.fill(transforms, stamp_s))
+        values = self.frames.transforms(base_qpos, joint_q, out=self._tf_values)
+        self._tf_pub.publish(self._tf_template.fill(values, stamp_s))
         self.tf_published += 1
 
     # ---------------------------------------------------------------- parameters
@@ -422,13 +419,14 @@ class SimNode(Node):
                     self._seed_count += 1
                 run_start = self._sim_clock
                 pub.start_run(k, run_start)
-                # Without a stream or pacing the runner needs no callback (it then checks for
-                # falls in blocks: the same outcome, less overhead); with streams it calls back
-                # only on the samples a stream can publish (sample_every), and still checks in blocks.
+                # The runner captures the streams' samples for the run's batch (capture: no
+                # Python call per sample) and calls back only while a stream has a subscriber
+                # or runs are paced, on the samples a stream can publish (sample_every); the
+                # fall check stays vectorised in blocks either way (the same outcome).
                 on_sample = pub.on_sample if pub.wants_samples else None
                 runs = self.runner.run(candidate, repetitions=1, seed=seed, on_sample=on_sample,
                                        should_stop=lambda: self._should_stop(goal_handle),
-                                       sample_every=pub.sample_every)
+                                       sample_every=pub.sample_every, capture=pub.batching)
                 if not runs:                       # interrupted within the run: no outcome
                     self._sim_clock = max(self._sim_clock, pub.run_clock())
                     break
@@ -437,7 +435,7 @@ class SimNode(Node):
                 series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
                                            run_start=run_start, candidate_offset=candidate_offset)
                 self._sim_clock = stamp_to_s(series.header.stamp)
-                states = pub.run_series(run_duration(out))
+                states = pub.run_series(out)
                 self._await_series_matches()
                 if states is not None:
                     self._state_series_pub.publish(states)

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from gait_interfaces.msg import FootPressure
 
 from . import trial as trial_mod
-from .sim_messages import state_series
+from .sim_messages import run_duration, state_series
 from .trajectories import set_stamp
 
 #: Control samples between two checks whether a live stream has a subscriber: one fall-check
@@ -63,13 +63,12 @@ class StreamPublisher:
         self.live_js = self.live_fp = self.live_tf = False   # the stream has a subscriber
         self._next_check = 0          # sample index of the next subscriber check
         self._joint_names = tuple(joint_names)
-        self._rows: list = []         # the current run's batched samples (see run_series)
-        self._tf_rows: list = []      # the current run's poses, (F, 7) each
 
     @property
     def wants_samples(self) -> bool:
-        """Whether the runner must call ``on_sample`` (a stream is on, or runs are paced)."""
-        return bool(self.every_fp or self.every_js or self.every_tf or self.rtf > 0.0)
+        """Whether the runner must call ``on_sample`` in the current run: a stream has a
+        subscriber (checked at ``start_run``), or runs are paced."""
+        return bool(self.live_js or self.live_fp or self.live_tf or self.rtf > 0.0)
 
     @property
     def sample_every(self) -> int:
@@ -101,9 +100,8 @@ class StreamPublisher:
         self.base_time = sim_clock
         self.last_time = 0.0
         self.count = 0
-        self._rows = []
-        self._tf_rows = []
-        self._next_check = 0
+        self._check_live()
+        self._next_check = LIVE_CHECK_EVERY
 
     def _check_live(self) -> None:
         node = self.node
@@ -111,25 +109,31 @@ class StreamPublisher:
         self.live_fp = bool(self.every_fp) and node._fp_pub.get_subscription_count() > 0
         self.live_tf = bool(self.every_tf) and node._tf_pub.get_subscription_count() > 0
 
-    def run_series(self, end_time: float):
-        """The current run's RobotStateSeries (None when no stream is on): every sample either
-        stream is decimated to; ``end_time`` [s since the run start] = the run's last sample
-        (header stamp, as the run's FootPressureSeries)."""
+    def _grid(self, index: np.ndarray, every: int) -> np.ndarray:
+        return (index % every == 0) if every else np.zeros(len(index), dtype=bool)
+
+    def run_series(self, out: trial_mod.RunOutcome):
+        """The RobotStateSeries of the run ``out`` (run with ``capture=True`` and this object's
+        ``sample_every``); None when no stream is on. Every sample any stream is decimated to;
+        header stamp = the run's last sample (as the run's FootPressureSeries)."""
         if not self.batching:
             return None
-        rows = self._rows
-        j = len(self._joint_names)
-        if rows:
-            index, times, phase, qpos, qvel, torque, press = zip(*rows)
-        else:
-            index = times = phase = ()
-            qpos = qvel = torque = press = np.zeros((0, j))
+        c = out.captured
+        if c is None:
+            raise ValueError("run_series needs a run executed with capture=True")
+        js, fp, tf = (self._grid(c.index, k) for k in (self.every_js, self.every_fp, self.every_tf))
+        rows = js | fp | tf
+        index = c.index[rows]
         frames = self.node.frames.frames if self.every_tf else ()
+        poses = None
+        if frames:
+            transforms = self.node.frames.transforms
+            poses = np.array([transforms(b, q) for b, q in zip(c.base[tf], c.qpos[tf])]).reshape(-1, len(frames), 7)
         msg = state_series(self.fp.trial_id, self.fp.repetition, self.base_time, self._joint_names,
-                           self.every_js, self.every_fp, index, times, phase, np.reshape(qpos, (-1, j)),
-                           np.reshape(qvel, (-1, j)), np.reshape(torque, (-1, j)), np.reshape(press, (-1, 4)),
-                           self.every_tf, frames, np.reshape(self._tf_rows, (-1, len(frames), 7)) if frames else None)
-        set_stamp(msg.header.stamp, self.base_time + end_time)
+                           self.every_js, self.every_fp, index, c.times[rows], c.phase[rows],
+                           c.qpos[rows], c.qvel[rows], c.torque[rows], c.pressures[rows],
+                           self.every_tf, frames, poses)
+        set_stamp(msg.header.stamp, self.base_time + run_duration(out))
         return msg
 
     def run_clock(self) -> float:
@@ -146,22 +150,16 @@ class StreamPublisher:
         if i >= self._next_check:
             self._check_live()
             self._next_check = i + LIVE_CHECK_EVERY
-        on_js = bool(self.every_js) and not i % self.every_js
-        on_fp = bool(self.every_fp) and not i % self.every_fp
-        on_tf = bool(self.every_tf) and not i % self.every_tf and s.base is not None
-        if on_js or on_fp or on_tf:
-            self._rows.append((i, s.time, s.phase, s.qpos, s.qvel, s.torque, s.pressures))
-        if on_tf:
-            poses = self.node.frames.transforms(s.base, s.qpos)
-            self._tf_rows.append(poses)
-        if on_js and self.live_js:
+        on_js = self.live_js and not i % self.every_js
+        on_fp = self.live_fp and not i % self.every_fp
+        if on_js:
             js = self.js
             set_stamp(js.header.stamp, t)
             self._pos_np[:] = s.qpos
             self._vel_np[:] = s.qvel
             self._eff_np[:] = s.torque
             self.node._js_pub.publish(js)
-        if on_fp and self.live_fp:
+        if on_fp:
             fp = self.fp
             set_stamp(fp.header.stamp, t)
             fp.phase = int(s.phase)
@@ -169,8 +167,8 @@ class StreamPublisher:
             fp.left_front, fp.left_back, fp.right_front, fp.right_back = (
                 float(p[0]), float(p[1]), float(p[2]), float(p[3]))
             self.node._fp_pub.publish(fp)
-        if on_tf and self.live_tf:
-            self.node.publish_transforms(poses, t)
+        if self.live_tf and not i % self.every_tf and s.base is not None:
+            self.node.publish_poses(s.base, s.qpos, t)
         if self.rtf > 0.0:
             # pace: wall time since the trial start must reach simulated time / rtf
             ahead = (t - self.sim0) / self.rtf - (time.perf_counter() - self.wall0)

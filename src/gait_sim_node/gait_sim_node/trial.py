@@ -214,6 +214,25 @@ class Sample:
 
 
 @dataclass
+class CapturedStates:
+    """The states a run captured on its ``sample_every`` grid (``TrialRunner.run(capture=True)``),
+    up to and including a fall: M samples with control sample ``index`` (M,), ``times`` (M,) [s
+    since the run started, (index + 1) / control rate, as ``Sample.time``], ``phase`` (M,),
+    ``qpos`` / ``qvel`` / ``torque`` (M, 25) in ``joint_names`` order [rad, rad/s, N·m],
+    ``pressures`` (M, 4) [N] LF, LB, RF, RB, ``base`` (M, 7) the free root joint's qpos. Sample
+    The grid's samples and the run's last one, as ``on_sample`` sees them."""
+
+    index: np.ndarray
+    times: np.ndarray
+    phase: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    torque: np.ndarray
+    pressures: np.ndarray
+    base: np.ndarray
+
+
+@dataclass
 class RunOutcome:
     """Result of one run.
 
@@ -242,6 +261,7 @@ class RunOutcome:
     torso_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     repetition: int = 0
     seed: int = 0
+    captured: Optional[CapturedStates] = None
 
 
 def validate_gait(model: mujoco.MjModel, gait: Gait, control_rate: Optional[float] = None,
@@ -638,7 +658,7 @@ class TrialRunner:
     def run(self, candidate: Gait, repetitions: int = 5, seed: int = 0,
             on_sample: Optional[Callable[[Sample], None]] = None,
             should_stop: Optional[Callable[[], bool]] = None,
-            sample_every: int = 1) -> list[RunOutcome]:
+            sample_every: int = 1, capture: bool = False) -> list[RunOutcome]:
         """Execute ``candidate`` ``repetitions`` times (noise seeded by (seed, repetition)).
 
         on_sample(Sample) is called for every ``sample_every``-th control sample of a run
@@ -650,7 +670,10 @@ class TrialRunner:
         (vectorised, as without a callback), so they lag the simulation by < 1 block; the
         outcome is the same for every k. should_stop() is polled every 10 control samples and,
         when it returns True, the current run is abandoned and the runs completed so far are
-        returned. Raises ``ValueError`` for an invalid candidate or ``sample_every``.
+        returned. ``capture``: each outcome's ``captured`` holds the states of those same samples
+        (what on_sample would see), with or without ``on_sample``: a caller that needs them
+        only at the run's end (the sim node's per-run batch) pays no Python call per sample.
+        Raises ``ValueError`` for an invalid candidate or ``sample_every``.
         """
         sample_every = check_sample_every(sample_every)
         validate_gait(self.model, candidate, self.control_rate)
@@ -658,7 +681,7 @@ class TrialRunner:
         try:
             for rep in range(int(repetitions)):
                 rng = np.random.default_rng([int(seed), rep])
-                out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop, sample_every)
+                out = self._run_once(candidate, rng, rep, seed, on_sample, should_stop, sample_every, capture)
                 if out is None:
                     break
                 outcomes.append(out)
@@ -674,7 +697,7 @@ class TrialRunner:
         m.actuator_biasprm[:, :3] = self._bias0
 
     def _run_once(self, candidate: Gait, rng, rep: int, seed: int, on_sample, should_stop,
-                  sample_every: int = 1) -> Optional[RunOutcome]:
+                  sample_every: int = 1, capture: bool = False) -> Optional[RunOutcome]:
         m, d = self.model, self.data
         targets, phase, cand = self.schedule(candidate, rng)
         stab = self.stabilizer
@@ -697,9 +720,11 @@ class TrialRunner:
         # one, so nothing after a fall is ever passed on. With sample_every = k > 1 the state of
         # every k-th sample (and of the last) is captured into per-run buffers and handed to
         # on_sample only after its block has been checked for a fall (blocks stay vectorised).
-        every = check_sample_every(sample_every) if on_sample is not None else 0
-        inline = every == 1
-        buffered = every > 1
+        # ``capture`` uses the same buffers (with k = 1 too), handed over in the outcome.
+        calls = on_sample is not None
+        every = check_sample_every(sample_every) if (calls or capture) else 0
+        inline = every == 1 and calls and not capture
+        buffered = every >= 1 and not inline
         block = 1 if inline else self.FALL_CHECK_EVERY
         last = N - 1
         if buffered:
@@ -719,6 +744,8 @@ class TrialRunner:
 
             def deliver(upto: int) -> None:
                 """Call on_sample for the captured samples with index <= upto, in order."""
+                if not calls:               # capture only: the outcome hands the buffers over
+                    return
                 j, n = cap[1], cap[0]
                 while j < n and b_i[j] <= upto:
                     i_ = int(b_i[j])
@@ -808,10 +835,18 @@ class TrialRunner:
                 swing = float("nan")
         else:
             fwd, swing = 0.0, float("nan")
+        captured = None
+        if capture:     # the captured slots up to and including the last executed sample
+            m_ = int(np.searchsorted(b_i[:cap[0]], n_done - 1, side="right"))
+            idx = b_i[:m_].copy()
+            captured = CapturedStates(index=idx, times=(idx + 1) * dt_c, phase=np.asarray(phase)[idx].copy(), qpos=b_q[:m_].copy(),
+                                      qvel=b_v[:m_].copy(), torque=b_f[:m_].copy(),
+                                      pressures=rec[idx][:, self.padr], base=b_b[:m_].copy())
         return RunOutcome(fell=fell, fall_time=fall_time, fall_reason=reason, pressures=pr,
                           pressure_times=np.arange(n_exec) * dt_c, torso=tor,
                           lateral_swing=swing, forward_distance=fwd, n_cycles=int(n_cyc),
-                          torso_times=np.arange(1, n_done + 1) * dt_c, repetition=rep, seed=int(seed))
+                          torso_times=np.arange(1, n_done + 1) * dt_c, repetition=rep, seed=int(seed),
+                          captured=captured)
 
     def run_initial(self, n_cycles: int = 5, repetitions: int = 1, seed: int = 0, **kw) -> list[RunOutcome]:
         """Run the initial gait itself as the candidate (``n_cycles`` cycles)."""

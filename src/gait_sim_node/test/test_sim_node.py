@@ -442,7 +442,8 @@ class _FakePublisher:
 
 def _streams(runner, every_fp, every_js, sample_every, subscribers=1):
     """What StreamPublisher publishes for one run (seed 2, two cycles) fed with sample_every,
-    with ``subscribers`` on each stream."""
+    with ``subscribers`` on each stream, as the node runs it (on_sample only while someone
+    listens, the states captured for the batch): (foot_pressure, joint_states, publisher, outcome)."""
     class Node:
         _js_pub, _fp_pub = _FakePublisher(subscribers), _FakePublisher(subscribers)
     node = Node()
@@ -451,16 +452,17 @@ def _streams(runner, every_fp, every_js, sample_every, subscribers=1):
     pub.start_run(0, 12.5)
     if sample_every is None:
         sample_every = pub.sample_every
-    runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=2, on_sample=pub.on_sample,
-               sample_every=sample_every)
-    return node._fp_pub.got, node._js_pub.got, pub
+    (out,) = runner.run(runner.initial_gait.repeat(2), repetitions=1, seed=2,
+                        on_sample=pub.on_sample if pub.wants_samples else None,
+                        sample_every=sample_every, capture=True)
+    return node._fp_pub.got, node._js_pub.got, pub, out
 
 
 @pytest.mark.parametrize("every_fp,every_js,k", [(4, 4, 4), (4, 10, 2), (0, 4, 4), (5, 0, 5), (3, 2, 1)])
 def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(every_fp, every_js, k):
     runner = trial_mod.TrialRunner()
-    fp1, js1, _ = _streams(runner, every_fp, every_js, 1)          # a callback at every sample
-    fp, js, pub = _streams(runner, every_fp, every_js, None)       # the node's sample_every
+    fp1, js1, _, out1 = _streams(runner, every_fp, every_js, 1)    # a callback at every sample
+    fp, js, pub, out = _streams(runner, every_fp, every_js, None)  # the node's sample_every
     assert pub.sample_every == k
     assert fp == fp1 and js == js1                                 # same stamps, same content
     n = len(runner.schedule(runner.initial_gait.repeat(2))[0])
@@ -469,9 +471,9 @@ def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(ev
     assert pub.last_time == n / runner.control_rate                # the run's last sample was seen
     if fp:   # the first sample is published, stamped run start + 10 ms
         assert fp[0][0] == (12, 510_000_000)
-    # the run's RobotStateSeries holds exactly the samples the streams carried
-    # (gait_recorder's tests rebuild the very messages from it)
-    series = pub.run_series(pub.last_time)
+    # the run's RobotStateSeries (from the runner's captured states) holds exactly the samples
+    # the streams carried (gait_recorder's tests rebuild the very messages from it)
+    series = pub.run_series(out)
     assert (series.joint_states_every, series.foot_pressure_every) == (every_js, every_fp)
     assert tuple(series.name) == tuple(runner.joint_names)
     idx = np.asarray(series.index)
@@ -481,20 +483,23 @@ def test_stream_publisher_asks_for_the_gcd_and_publishes_as_with_every_sample(ev
     assert [tuple(pos[k]) for k in on_js] == [m[1] for m in js]
     assert [series.left_front[k] for k in on_fp] == [m[4] for m in fp]
     assert [series.phase[k] for k in on_fp] == [m[3] for m in fp]
+    assert list(pub.run_series(out1).position) == list(series.position)   # captured alike at every k
 
 
 def test_stream_publisher_publishes_live_only_with_a_subscriber_and_batches_either_way():
     runner = trial_mod.TrialRunner()
-    fp, js, pub = _streams(runner, 4, 4, None)
-    fp0, js0, pub0 = _streams(runner, 4, 4, None, subscribers=0)
+    fp, js, pub, out = _streams(runner, 4, 4, None)
+    fp0, js0, pub0, out0 = _streams(runner, 4, 4, None, subscribers=0)
     assert fp and js and fp0 == [] and js0 == []                   # nobody listens: nothing published
-    a, b = pub.run_series(pub.last_time), pub0.run_series(pub0.last_time)
+    assert not pub0.wants_samples                                  # ... and the runner calls nobody
+    a, b = pub.run_series(out), pub0.run_series(out0)
     assert len(a.stamps) == len(b.stamps) == len(js) and list(a.position) == list(b.position)
+    assert list(a.stamps) == list(b.stamps) and list(a.phase) == list(b.phase)
 
 
 def test_stream_publisher_without_streams_wants_no_samples_unless_paced():
     pub = StreamPublisher(None, model_mod.ALL_JOINTS)
     pub.start_trial("t", 0, 0, 0.0, 0.0)
-    assert not pub.wants_samples and pub.run_series(1.0) is None
+    assert not pub.wants_samples and pub.run_series(None) is None
     pub.start_trial("t", 0, 0, 2.0, 0.0)
     assert pub.wants_samples and pub.sample_every == 1            # pacing alone: every sample

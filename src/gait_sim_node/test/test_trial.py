@@ -314,6 +314,26 @@ def test_no_sample_after_a_fall_reaches_on_sample(k):
         assert max(s.time for s in seen if s.repetition == rep) <= o.fall_time + 1e-12
 
 
+@pytest.mark.parametrize("k", [1, 4])
+def test_capture_holds_what_on_sample_sees_up_to_a_fall(k):
+    r = _collapsed_knee_runner()
+    seen = []
+    cand = r.initial_gait.repeat(5)
+    with_cb = r.run(cand, repetitions=2, seed=0, on_sample=seen.append, sample_every=k, capture=True)
+    alone = r.run(cand, repetitions=2, seed=0, sample_every=k, capture=True)    # no callback at all
+    for rep, (o, a) in enumerate(zip(with_cb, alone)):
+        assert o.fell and a.fell
+        n_done = round(o.fall_time * r.control_rate)
+        mine = [s for s in seen if s.repetition == rep]
+        for c in (o.captured, a.captured):
+            assert list(c.index) == [s.index for s in mine] == list(range(0, n_done, k))
+            np.testing.assert_array_equal(c.times, [s.time for s in mine])
+            np.testing.assert_array_equal(c.phase, [s.phase for s in mine])
+            for f in ("qpos", "qvel", "torque", "pressures", "base"):
+                np.testing.assert_array_equal(getattr(c, f), np.array([getattr(s, f) for s in mine]), err_msg=f)
+    assert r.run(cand, repetitions=1, seed=0)[0].captured is None                  # only on request
+
+
 def test_outcomes_are_identical_for_sample_every_1_and_4(runner):
     cand = runner.initial_gait.repeat(3)
     for r, c in ((runner, cand), (_collapsed_knee_runner(), None)):
