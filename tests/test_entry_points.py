@@ -228,3 +228,12 @@ def test_the_headless_entry_points_keep_a_chosen_gl_backend(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL")
     headless_mujoco()
     assert os.environ["MUJOCO_GL"] == "disable"
+
+
+@pytest.mark.skipif(ROS2 is None, reason="no ros2 on PATH (source env.sh)")
+@pytest.mark.parametrize("package,tool", [("gait_recorder", "replay"), ("gait_optimizer_node", "replay"),
+                                          ("gait_recorder", "bag_info"), ("gait_optimizer_node", "bag_info")])
+def test_a_tool_under_two_packages_names_the_one_it_was_started_from(package, tool):
+    out = subprocess.run([ROS2, "run", package, tool, "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"usage: ros2 run {package} {tool} ")

@@ -8,7 +8,10 @@ best stable gait found so far.
 import argparse
 import sys
 
-from gait_optimizer_node.goals import DEFAULT_CONFIRMATIONS, METHODS  # plain Python: no rclpy before --help
+# plain Python and numpy: no rclpy or MuJoCo before --help
+from gait_optimizer_node.goals import DEFAULT_BALANCE, DEFAULT_CONFIRMATIONS, DEFAULT_STABILIZER, METHODS
+from gait_optimizer_node.problem import BALANCE_MODES
+from gait_sim_node.sim_params import STABILIZERS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,10 +29,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=0,
                    help="use at most this many sim workers of the graph in parallel; 0 = all the graph has")
     p.add_argument("--repetitions", type=int, default=0, help="runs per stability evaluation; 0 = default (5)")
-    p.add_argument("--balance", default="", choices=("", "none", "com"),
-                   help="none = Eq. 3 as published, com = Eq. 3 + balance filter; default: the server's (com)")
-    p.add_argument("--stabilizer", default="", choices=("", "none", "ankle"),
-                   help="none = open-loop trials as in the paper, ankle = IMU ankle stabiliser; default: the server's (ankle)")
+    p.add_argument("--balance", default="", choices=("", *BALANCE_MODES),
+                   help=f"none = Eq. 3 as published, com = Eq. 3 + balance filter; default: the server's ({DEFAULT_BALANCE})")
+    p.add_argument("--stabilizer", default="", choices=("", *STABILIZERS),
+                   help="none = open-loop trials as in the paper, ankle = IMU ankle stabiliser; default: the server's "
+                        f"({DEFAULT_STABILIZER})")
     p.add_argument("--confirmations", type=int, default=0,
                    help="further fresh-noise evaluations a stable candidate must pass before it is accepted; "
                         f"0 = the server's default ({DEFAULT_CONFIRMATIONS}), -1 = none (the paper)")

@@ -7,9 +7,11 @@ how much it kept.
 import argparse
 import sys
 
+from gait_sim_node.spin import ros2_run_prog
+
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="ros2 run gait_optimizer_node bag_info",
+    p = argparse.ArgumentParser(prog=ros2_run_prog("bag_info", "gait_optimizer_node"),
                                 description="Summarise a rosbag2 bag, MCAP or sqlite3 (what `ros2 bag info` prints).")
     p.add_argument("bag", help="bag folder (with metadata.yaml), e.g. bags/<run-name>")
     p.add_argument("--no-recover", action="store_true",

@@ -62,7 +62,9 @@ def replay_bag(node, path, rate: float = 1.0, topics: list[str] | None = None,
 def main(argv=None) -> int:
     import rclpy
     from rclpy.utilities import remove_ros_args
-    parser = argparse.ArgumentParser(prog="ros2 run gait_optimizer_node replay",
+
+    from gait_sim_node.spin import ros2_run_prog
+    parser = argparse.ArgumentParser(prog=ros2_run_prog("replay", "gait_optimizer_node"),
                                      description="Republish a recorded bag onto the ROS graph.")
     parser.add_argument("bag", help="bag folder, e.g. bags/<run-name>")
     parser.add_argument("--rate", type=float, default=1.0, help="time scale: 1 original, 2 twice as fast, 0 as fast as possible")

@@ -12,6 +12,11 @@ import numpy as np
 
 from .method import CONTROL_RATE_HZ  # noqa: F401  (re-exported: the sim node's control rate)
 
+#: Stabiliser names as goals and command lines give them (``trial.stabilizer_config``): "none" =
+#: open loop, as in the paper; "ankle" = the IMU ankle stabiliser. Here, not in ``trial``, so that
+#: a command line lists them without loading MuJoCo.
+STABILIZERS: tuple[str, ...] = ("none", "ankle")
+
 #: Upper bound on a goal's repetitions (guards against a typo keeping a worker busy for hours).
 MAX_REPETITIONS = 1000
 #: Default scale of the simulation noise (1 = the trial runner's NoiseConfig; 0 = deterministic).

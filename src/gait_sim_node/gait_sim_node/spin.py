@@ -133,6 +133,17 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def ros2_run_prog(executable: str, package: str) -> str:
+    """``ros2 run <package> <executable>`` for help and error lines. An executable installed under
+    two packages (``replay``: gait_optimizer_node and gait_recorder) names the one it was started
+    from, when its path tells (``install/<pkg>/lib/<pkg>/<executable>``); else ``package``."""
+    import pathlib
+    here = pathlib.Path(sys.argv[0] if sys.argv and sys.argv[0] else "")
+    if here.name == executable and here.parent.name and here.parent.parent.name == "lib":
+        package = here.parent.name
+    return f"ros2 run {package} {executable}"
+
+
 def node_parser(prog: str, description: str = "") -> ArgumentParser:
     """The parser of a node executable: no options of its own (only -h); node settings are ROS
     parameters and remappings after ``--ros-args``."""

@@ -32,6 +32,7 @@ from scipy.signal import lfilter
 
 from .gait import Gait, cpg_gait, CPGParams
 from .method import CONTROL_RATE_HZ
+from .sim_params import STABILIZERS  # noqa: F401  (re-exported; defined without MuJoCo for the CLIs)
 from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice,
                     foot_geom_mask, sensor_slice,
                     joint_limits, load_model, pressure_indices, qpos_indices)
@@ -147,10 +148,6 @@ class FallConfig:
     min_height_ratio: float = 0.6
     max_tilt: float = math.radians(45.0)
     nonfoot_contact: bool = True
-
-
-#: Stabiliser names as goals and command lines give them: "none" = open loop, as in the paper.
-STABILIZERS: tuple[str, ...] = ("none", "ankle")
 
 
 def stabilizer_config(name: str) -> "Optional[StabilizerConfig]":
