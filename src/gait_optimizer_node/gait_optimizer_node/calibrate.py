@@ -46,6 +46,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from gait_sim_node.method import RUNS_PER_EVALUATION
 from stability_monitor_node.regularity import DEFAULT_CYCLES, run_verdict
 
 #: Threshold grid of the curves (dimensionless).
@@ -187,7 +188,7 @@ def plot_curves(curves: dict, path, title: str = "") -> pathlib.Path:
 # ---------------------------------------------------------------------------- simulation
 @dataclasses.dataclass
 class CalibrationConfig:
-    runs: int = 5
+    runs: int = RUNS_PER_EVALUATION
     long_runs: int = 2
     long_cycles: int = 20
     max_scale: float = 0.15
@@ -368,14 +369,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gaits", type=int, default=40, help="test gaits to measure at most (default %(default)s)")
     p.add_argument("--budget", type=float, default=600.0,
                    help="wall-clock seconds; no new gait is started after that (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the test gaits and of the runs' noise")
-    p.add_argument("--runs", type=int, default=5, help="five-cycle test runs per gait (default %(default)s)")
-    p.add_argument("--long-runs", type=int, default=2, help="labelling runs per gait (default %(default)s)")
-    p.add_argument("--long-cycles", type=int, default=20,
+    d = CalibrationConfig()       # the defaults, in one place
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of the test gaits and of the runs' noise")
+    p.add_argument("--runs", type=int, default=d.runs, help="five-cycle test runs per gait (default %(default)s)")
+    p.add_argument("--long-runs", type=int, default=d.long_runs, help="labelling runs per gait (default %(default)s)")
+    p.add_argument("--long-cycles", type=int, default=d.long_cycles,
                    help="cycles of a labelling run; a gait that falls within them is really unstable")
-    p.add_argument("--max-scale", type=float, default=0.15,
+    p.add_argument("--max-scale", type=float, default=d.max_scale,
                    help="blend gaits: mean change factor up to this (default %(default)s)")
-    p.add_argument("--source", choices=("mixed", "blend", "cpg"), default="mixed", help="test gait family")
+    p.add_argument("--source", choices=("mixed", "blend", "cpg"), default=d.source, help="test gait family")
     p.add_argument("--workers", type=int, default=1, help="parallel simulation processes")
     p.add_argument("--out", default="calibration.png", help="PNG path (the raw data go to <out>.json)")
     p.add_argument("--from-json", default=None, help="re-plot saved raw data instead of simulating")

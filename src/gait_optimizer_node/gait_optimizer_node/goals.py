@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 
 from gait_optimizer_node.optimizers import METHODS, method_defaults  # noqa: F401  (METHODS re-exported)
+from gait_sim_node.method import RUNS_PER_EVALUATION
 
 DEFAULT_MAX_ITERATIONS = 40
 #: Method-specific iteration budgets where the default differs: hill climbing with the balance
@@ -19,7 +20,7 @@ MAX_ITERATIONS_BY_METHOD = {"hill_climbing": 30}
 DEFAULT_BALANCE = "com"
 #: Stabiliser of a goal that leaves ``stabilizer`` empty (``gait_sim_node.trial.STABILIZERS``).
 DEFAULT_STABILIZER = "ankle"
-DEFAULT_REPETITIONS = 5
+DEFAULT_REPETITIONS = RUNS_PER_EVALUATION
 #: Further evaluations a stable candidate must pass before it is accepted, for a goal that leaves
 #: ``confirmations`` at 0 (-1 = none, the paper). One: without it, 7 of 14 accepted hill-climbing
 #: gaits of a main-job run failed 20 fresh runs (gait_optimizer_node README, "Confirmed acceptance").

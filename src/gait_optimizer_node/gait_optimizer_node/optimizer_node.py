@@ -45,7 +45,7 @@ import pathlib
 import threading
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
@@ -53,6 +53,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gait_interfaces.action import ExecuteGait, OptimizeGait
 from gait_interfaces.msg import OptimizationProgress, StabilityVerdict
+from gait_sim_node.namespaces import declare_sim_namespaces
 from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS
 from gait_optimizer_node import worker_pool
 from gait_optimizer_node.executors import GraphExecutors
@@ -83,10 +84,7 @@ class OptimizerNode(Node):
         """``recorder``: the graph's RunRecorder node (gait_recorder), spun beside this one; each
         goal's run is recorded through it. ``kwargs`` go to ``rclpy.node.Node``."""
         super().__init__("gait_optimizer", **kwargs)
-        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description="sim workers to use: namespaces ('' = root, '/sim0') or fnmatch patterns ('*', '/sim*') "
-                        "of execute_gait servers, discovered at run time; empty = ['*'] (every namespace)"))
+        self._patterns = declare_sim_namespaces(self, "to use (their execute_gait servers)", read_only=False)
         self.declare_parameter("bag_dir", "", ParameterDescriptor(
             description="where runs are recorded (default: $GAIT_PROJECT_ROOT/bags or ./bags)"))
         self.declare_parameter("verdict_timeout_s", 60.0, ParameterDescriptor(
@@ -96,7 +94,6 @@ class OptimizerNode(Node):
                         "before its trial is re-dispatched; 0 = 4 x the slowest run seen (>= 10 s; 60 s before any run)"))
         self.declare_parameter("worker_wait_s", 30.0, ParameterDescriptor(
             description="wall seconds a goal waits for a usable sim worker (and, at its start, for every listed one)"))
-        self._patterns = worker_pool.parse_namespaces(self.get_parameter("sim_namespaces").value)
         bag_dir = self.get_parameter("bag_dir").value
         self._bag_dir = pathlib.Path(bag_dir) if bag_dir else default_bag_dir()
         self._verdict_timeout_s = float(self.get_parameter("verdict_timeout_s").value)

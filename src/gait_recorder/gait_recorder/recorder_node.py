@@ -45,7 +45,7 @@ from trajectory_msgs.msg import JointTrajectory
 from gait_interfaces.msg import (FootPressure, FootPressureSeries, OptimizationProgress, RobotStateSeries,
                                  StabilityVerdict)
 from gait_recorder.stream_batch import StreamExpander
-from gait_sim_node.namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC, SeriesWatcher, parse_namespaces
+from gait_sim_node.namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC, SeriesWatcher, declare_sim_namespaces
 from gait_sim_node.qos import EVENT_QOS, LATCHED_QOS, SERIES_QOS
 
 try:        # ROS 2's tf2_msgs or the workspace's vendor/tf2_msgs
@@ -65,10 +65,7 @@ _TF_TYPE = _type_name(TFMessage) if TFMessage is not None else ""
 class RunRecorder(Node):
     def __init__(self, **kwargs):
         super().__init__("run_recorder", **kwargs)
-        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description="simulator workers whose topics are recorded: namespaces ('' = root, '/sim0') "
-                        "or fnmatch patterns ('*', '/sim*') matched at run time; [] = ['*']"))
+        patterns = declare_sim_namespaces(self, "whose topics are recorded")   # ValueError names the entry
         self.declare_parameter("record_joint_states", True, ParameterDescriptor(
             read_only=True, description="record <ns>/joint_states (the largest stream; from each run's "
                                         "<ns>/robot_state_series) too"))
@@ -80,7 +77,6 @@ class RunRecorder(Node):
             additional_constraints=f"one of: {', '.join(BAG_FORMATS)}"))
         check_bag_format(self.get_parameter("bag_format").value)   # an override outside the choices: refused
         self.add_on_set_parameters_callback(self._check_parameters)
-        patterns = parse_namespaces(self.get_parameter("sim_namespaces").value)   # ValueError names the entry
         self._lock = threading.Lock()
         self._recorder = None
         self._latched: dict[str, tuple[str, bytes]] = {}     # topic -> (type, latest message)

@@ -8,3 +8,6 @@ CONTROL_RATE_HZ = 100.0
 #: K: gait cycles (double steps) per sequence. The human reference and the robot gait are
 #: five-cycle sequences, a candidate executes five cycles, and Eq. 2 judges five (METHOD.md).
 SEQUENCE_CYCLES = 5
+#: Runs per stability evaluation: "every candidate is executed 5 times in simulation" (METHOD.md),
+#: each with its own noise; the candidate is stable only if every run is.
+RUNS_PER_EVALUATION = 5

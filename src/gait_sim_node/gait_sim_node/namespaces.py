@@ -23,7 +23,24 @@ STATE_SERIES_TOPIC = "robot_state_series"
 WATCH_PERIOD_S = 0.5
 
 
-def parse_namespaces(values, empty=("*",)) -> tuple:
+#: ``sim_namespaces``' default in every node (optimizer, monitor, recorder): every namespace,
+#: matched at run time; also what an empty list means.
+DEFAULT_SIM_NAMESPACES: tuple[str, ...] = ("*",)
+
+
+def declare_sim_namespaces(node, what: str, read_only: bool = True) -> tuple:
+    """Declare ``node``'s ``sim_namespaces`` parameter (string[], default
+    ``DEFAULT_SIM_NAMESPACES``; ``what``: which workers, for its description) and return its
+    entries parsed (:func:`parse_namespaces`; ValueError names a bad entry)."""
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+    node.declare_parameter("sim_namespaces", list(DEFAULT_SIM_NAMESPACES), ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING_ARRAY, read_only=read_only,
+        description=f"simulator workers {what}: namespaces ('' = root, '/sim0') or fnmatch patterns "
+                    "('*', '/sim*') matched at run time; [] = ['*'] (every namespace)"))
+    return parse_namespaces(node.get_parameter("sim_namespaces").value)
+
+
+def parse_namespaces(values, empty=DEFAULT_SIM_NAMESPACES) -> tuple:
     """The ``sim_namespaces`` entries, normalised (whitespace and trailing ``/`` stripped,
     ``"/"`` = ``""``, the root). An empty list means ``empty`` (default ``("*",)``: every
     namespace). ValueError for duplicates or an entry that is neither a namespace (``""`` or

@@ -114,7 +114,7 @@ from .qos import LATCHED_QOS, SENSOR_QOS, SERIES_QOS
 from . import model as model_mod
 from . import trial as trial_mod
 from . import urdf as urdf_mod
-from .method import SEQUENCE_CYCLES
+from .method import RUNS_PER_EVALUATION, SEQUENCE_CYCLES
 from .namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
 from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series,  # noqa: F401
@@ -308,7 +308,7 @@ class SimNode(Node):
         self.declare_parameter("real_time_factor", 0.0, ParameterDescriptor(
             description="simulated seconds per wall second: 0 = as fast as possible, 1 = real time",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)]))
-        self.declare_parameter("repetitions_default", 5, ParameterDescriptor(
+        self.declare_parameter("repetitions_default", RUNS_PER_EVALUATION, ParameterDescriptor(
             description="runs per trial when a goal asks for repetitions = 0",
             integer_range=[IntegerRange(from_value=1, to_value=MAX_REPETITIONS, step=1)]))
 

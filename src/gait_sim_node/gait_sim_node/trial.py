@@ -31,7 +31,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .gait import Gait, cpg_gait, CPGParams
-from .method import CONTROL_RATE_HZ
+from .method import CONTROL_RATE_HZ, RUNS_PER_EVALUATION
 from .sim_params import STABILIZERS  # noqa: F401  (re-exported; defined without MuJoCo for the CLIs)
 from .model import (ALL_JOINTS, MAX_VELOCITY_RAD_S, actuator_indices, dof_indices, fall_sensor_slice,
                     foot_geom_mask, sensor_slice,
@@ -652,7 +652,7 @@ class TrialRunner:
         mujoco.mj_forward(m, d)
         self._heading = np.array([math.cos(yaw), math.sin(yaw)])
 
-    def run(self, candidate: Gait, repetitions: int = 5, seed: int = 0,
+    def run(self, candidate: Gait, repetitions: int = RUNS_PER_EVALUATION, seed: int = 0,
             on_sample: Optional[Callable[[Sample], None]] = None,
             should_stop: Optional[Callable[[], bool]] = None,
             sample_every: int = 1, capture: bool = False) -> list[RunOutcome]:

@@ -39,7 +39,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParameters
 from rclpy.node import Node
 
 from gait_interfaces.msg import FootPressureSeries, StabilityVerdict
-from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, parse_namespaces
+from gait_sim_node.namespaces import SERIES_TOPIC, SeriesWatcher, declare_sim_namespaces
 from gait_sim_node.qos import EVENT_QOS, SERIES_DEPTH, series_qos  # noqa: F401  (series_qos: this module's API)
 from gait_sim_node.trajectories import stamp_to_s
 from stability_monitor_node.regularity import DEFAULT_CYCLES, DEFAULT_THRESHOLD
@@ -77,16 +77,12 @@ class StabilityMonitor(Node):
             description="gait cycles (double steps) of a run's candidate phase, for series that do "
                         "not carry n_cycles (gait_sim_node always does)",
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
-        self.declare_parameter("sim_namespaces", ["*"], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description="simulator workers whose foot_pressure_series to judge: namespaces ('' = root, "
-                        "'/sim0') or fnmatch patterns ('*', '/sim*') matched at run time; [] = ['*']"))
+        patterns = declare_sim_namespaces(self, "whose foot_pressure_series to judge")   # ValueError names the entry
         self.declare_parameter("queue_depth", DEFAULT_SERIES_DEPTH, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description="keep-last depth of the reliable foot_pressure_series subscriptions (runs)",
             integer_range=[IntegerRange(from_value=10, to_value=1_000_000, step=1)]))
         threshold = float(self.get_parameter("threshold").value)
-        patterns = parse_namespaces(self.get_parameter("sim_namespaces").value)   # ValueError names the entry
         depth = int(self.get_parameter("queue_depth").value)
 
         self._books: dict[str, TrialBook] = {}
