@@ -36,6 +36,121 @@ def test_stall_timeout_follows_the_runs():
     assert pool.stall_timeout(3.0) == 3.0
 
 
+class _Done:
+    """A completed rclpy-style future."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def done(self):
+        return True
+
+    def result(self):
+        return self.value
+
+    def add_done_callback(self, _cb):
+        pass
+
+
+class _Pending(_Done):
+    def __init__(self):
+        super().__init__(None)
+        self.finished = False
+
+    def done(self):
+        return self.finished
+
+
+class _FakeServer:
+    """A worker that accepts every goal at once and runs them one at a time, one per pool sleep."""
+
+    def __init__(self, log):
+        self.queue, self.log = [], log
+
+    def send_goal_async(self, goal, feedback_callback=None):
+        server = self
+        result = _Pending()
+
+        class Handle:
+            accepted = True
+
+            def get_result_async(self):
+                return result
+
+            def cancel_goal_async(self):
+                pass
+        self.queue.append((goal.trial_id, result))
+        self.log.append(("held", len(self.queue)))
+        return _Done(Handle())
+
+    def step(self):
+        if self.queue:
+            trial_id, result = self.queue.pop(0)
+            from types import SimpleNamespace
+            result.value = SimpleNamespace(status=4, result=SimpleNamespace(message="", trial_id=trial_id))
+            result.finished = True
+
+
+def _fake_pool(n_workers):
+    from types import SimpleNamespace
+
+    from gait_optimizer_node import worker_pool as wp
+    log = []
+    servers = [_FakeServer(log) for _ in range(n_workers)]
+    workers = [wp.Worker(f"/w{k}", servers[k]) for k in range(n_workers)]
+    for w in workers:
+        w.present = w.judged = True
+        w.judged_since = -1e9
+
+    class Pool:
+        incidents: list = []
+        patterns = ("*",)
+        node = SimpleNamespace(get_logger=lambda: SimpleNamespace(warning=print, info=print))
+
+        def arm(self):
+            pass
+
+        def refresh(self):
+            pass
+
+        def usable(self):
+            return workers
+
+        def stall_timeout(self, _configured=0.0):
+            return 60.0
+
+        def note_run_wall(self, _s):
+            pass
+
+        def wake(self, *_a):
+            pass
+
+        def sleep(self, _s):
+            for srv in servers:
+                srv.step()
+    return Pool(), servers, log
+
+
+@pytest.mark.parametrize("n_trials,n_workers", [(6, 1), (5, 2), (1, 2)])
+def test_a_worker_holds_the_next_trial_while_it_runs_one_but_not_at_a_batch_end(n_trials, n_workers):
+    """PIPELINE_DEPTH: each worker gets the next trial's goal while it runs one (the goal is
+    delivered and accepted meanwhile), but a batch's last trials are not queued behind one
+    worker while another could take them."""
+    from types import SimpleNamespace
+
+    from gait_optimizer_node import worker_pool as wp
+    pool, servers, log = _fake_pool(n_workers)
+    trials = [wp.Trial(k, f"t{k}", lambda tid: SimpleNamespace(trial_id=tid)) for k in range(n_trials)]
+    done = []
+    wp.run_trials(pool, trials, should_stop=lambda: False, on_result=lambda t, r: done.append(t.trial_id))
+    assert sorted(done) == sorted(t.trial_id for t in trials)             # every trial, once
+    most = max(n for _, n in log)
+    assert most == (min(wp.PIPELINE_DEPTH, 2) if n_trials > n_workers else 1)
+    assert most <= wp.PIPELINE_DEPTH
+    if n_workers == 2 and n_trials == 5:                                   # shared out, none idle
+        assert all(w.trials >= 2 for w in [w for w in pool.usable()])
+
+
 # ---- helpers for the process tests ----------------------------------------------------------
 
 def _kill_group(proc):

@@ -65,6 +65,50 @@ UNJUDGED_WARN_S = 5.0
 #: a fresh-clone CI / with both cores busy: the sim's own wait for its publisher's matches,
 #: gait_sim_node.sim_node.SERIES_MATCH_WAIT_S, cannot see the reader's side).
 JOIN_SETTLE_S = 3.0
+#: ExecuteGait goals a worker holds at once: the trial it runs and the next, which waits in the
+#: sim (its trials run one at a time). The next goal's 600-point trajectory is then sent,
+#: deserialised and accepted while the current trial runs, and the worker starts it as the
+#: current one ends: the gap between two trials was 20-30 ms of a 0.4 s trial with depth 1.
+PIPELINE_DEPTH = 2
+
+
+def request_safe_action_client(node, action_type, name: str, **kwargs):
+    """An rclpy ActionClient whose requests cannot lose their response.
+
+    rclpy 7.1.6 (Jazzy) sends a goal / result / cancel request first and registers the request's
+    future afterwards; a response that the executor thread takes in between is dropped ("Ignoring
+    unexpected goal response") and the future never completes (ros2/rclpy#1123, fixed upstream
+    by ros2/rclpy#1308 and its backports, not in 7.1.6). The pool sends from the goal's thread
+    while the node's executor takes responses, and with ``PIPELINE_DEPTH`` > 1 a response can
+    come back within microseconds: here sending and taking share one lock, which is what the
+    upstream fix does inside rclpy. The overridden methods are rclpy's own (the request methods
+    the public ``send_goal_async`` / ``ClientGoalHandle.get_result_async`` / ``cancel_goal_async``
+    call, and the executor's ``take_data``).
+    """
+    from rclpy.action import ActionClient
+
+    class _Client(ActionClient):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+            self._request_lock = threading.RLock()
+
+        def take_data(self):
+            with self._request_lock:
+                return super().take_data()
+
+        def send_goal_async(self, *args, **kw):
+            with self._request_lock:
+                return super().send_goal_async(*args, **kw)
+
+        def _get_result_async(self, *args, **kw):
+            with self._request_lock:
+                return super()._get_result_async(*args, **kw)
+
+        def _cancel_goal_async(self, *args, **kw):
+            with self._request_lock:
+                return super()._cancel_goal_async(*args, **kw)
+
+    return _Client(node, action_type, name, **kwargs)
 
 
 def discover(node) -> dict:
@@ -167,11 +211,9 @@ class WorkerPool:
         found = {ns for ns in discover(self.node) if matches(ns, self.patterns)}
         log = self.node.get_logger()
         for ns in sorted(found - set(self.workers)):
-            from rclpy.action import ActionClient
-
             from gait_interfaces.action import ExecuteGait
-            self.workers[ns] = Worker(ns, ActionClient(self.node, ExecuteGait, f"{ns}/{ACTION_NAME}",
-                                                       callback_group=self.callback_group))
+            self.workers[ns] = Worker(ns, request_safe_action_client(self.node, ExecuteGait, f"{ns}/{ACTION_NAME}",
+                                                                     callback_group=self.callback_group))
         for ns, w in self.workers.items():
             was = w.present
             w.present = ns in found
@@ -278,12 +320,13 @@ class Trial:
 
 
 class _Slot:
-    """A trial on a worker."""
+    """A trial on a worker (running, or waiting behind the worker's running trial)."""
 
     def __init__(self, trial: Trial, worker: Worker, pool: WorkerPool):
         self.trial, self.worker, self.pool = trial, worker, pool
         self.handle = None
         self.result = None
+        self.running = False          # the worker's first slot: its trial runs now
         now = time.monotonic()
         self.t_sent = self.t_alive = now
         self.send = worker.client.send_goal_async(trial.make_goal(trial.trial_id), feedback_callback=self._on_feedback)
@@ -297,18 +340,20 @@ class _Slot:
 
 def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool],
                on_result: Callable[[Trial, object], None], max_workers: int = 0,
-               stall_timeout_s: float = 0.0, wait_s: float = 30.0, poll_s: float = 0.1) -> None:
-    """Run every trial on the pool's usable workers, one at a time per worker, at most
-    ``max_workers`` at once (0 = every usable worker); re-dispatch the trials of lost workers
-    (module doc). ``on_result(trial, result)`` gets each SUCCEEDED ExecuteGait result (the
-    caller then waits for its verdict). OptimizationCancelled when ``should_stop()`` (running
-    goals are cancelled); RuntimeError when a worker rejects or fails a trial, when a trial is
-    lost MAX_ATTEMPTS times, or when no worker is usable for ``wait_s``. Between two looks it
-    sleeps until a goal response or result arrives (``WorkerPool.wake``), at most ``poll_s``
-    (discovery, stall timeouts and cancellation are checked at least that often)."""
+               stall_timeout_s: float = 0.0, wait_s: float = 30.0, poll_s: float = 0.1,
+               depth: int = PIPELINE_DEPTH) -> None:
+    """Run every trial on the pool's usable workers, at most ``max_workers`` at once (0 = every
+    usable worker), each holding up to ``depth`` goals (``PIPELINE_DEPTH``: the one it runs and
+    the next); re-dispatch the trials of lost workers (module doc). ``on_result(trial, result)``
+    gets each SUCCEEDED ExecuteGait result (the caller then waits for its verdict).
+    OptimizationCancelled when ``should_stop()`` (running goals are cancelled); RuntimeError when
+    a worker rejects or fails a trial, when a trial is lost MAX_ATTEMPTS times, or when no worker
+    is usable for ``wait_s``. Between two looks it sleeps until a goal response or result arrives
+    (``WorkerPool.wake``), at most ``poll_s`` (discovery, stall timeouts and cancellation are
+    checked at least that often)."""
     log = pool.node.get_logger()
     pending = collections.deque(trials)
-    inflight: dict = {}              # namespace -> _Slot
+    inflight: dict = {}              # namespace -> [_Slot, ...], the running one first
     no_worker_since = None
     try:
         while pending or inflight:
@@ -317,13 +362,20 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                 raise OptimizationCancelled()
             pool.refresh()
             if pending:
-                free = [w for w in pool.usable() if w.namespace not in inflight]
+                usable = pool.usable()
+                free = [w for w in usable if w.namespace not in inflight]
                 room = (max_workers - len(inflight)) if max_workers > 0 else len(free)
                 for w in free[:max(0, room)]:
                     if not pending:
                         break
-                    trial = pending.popleft()
-                    inflight[w.namespace] = _Slot(trial, w, pool)
+                    inflight[w.namespace] = [_Slot(pending.popleft(), w, pool)]
+                # one more goal queued on each busy worker, but only while enough trials are
+                # pending for every worker in use: a batch's last trials wait for whichever
+                # worker frees first instead of queueing behind one
+                for w in usable:
+                    slots = inflight.get(w.namespace)
+                    if slots is not None and len(slots) < depth and len(pending) >= len(inflight):
+                        slots.append(_Slot(pending.popleft(), w, pool))
                 if not inflight:
                     no_worker_since = no_worker_since or time.monotonic()
                     if time.monotonic() - no_worker_since > wait_s:
@@ -332,23 +384,25 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                 else:
                     no_worker_since = None
             timeout = pool.stall_timeout(stall_timeout_s)
-            now = time.monotonic()
             freed = False
             for ns in list(inflight):
-                slot = inflight[ns]
-                trial, w = slot.trial, slot.worker
+                slots = inflight[ns]
+                w = slots[0].worker
                 lost = ""
-                if slot.handle is None and slot.send.done():
-                    slot.handle = slot.send.result()
-                    if not slot.handle.accepted:
-                        raise RuntimeError(f"sim worker {label(ns)} rejected trial {trial.trial_id}")
-                    slot.t_alive = time.monotonic()
-                    slot.result = slot.handle.get_result_async()
-                    slot.result.add_done_callback(pool.wake)
-                if slot.result is not None and slot.result.done():
+                for slot in list(slots):
+                    trial = slot.trial
+                    if slot.handle is None and slot.send.done():
+                        slot.handle = slot.send.result()
+                        if not slot.handle.accepted:
+                            raise RuntimeError(f"sim worker {label(ns)} rejected trial {trial.trial_id}")
+                        slot.t_alive = time.monotonic()
+                        slot.result = slot.handle.get_result_async()
+                        slot.result.add_done_callback(pool.wake)
+                    if slot.result is None or not slot.result.done():
+                        continue
                     wrapped = slot.result.result()
                     if wrapped.status == GoalStatus.STATUS_SUCCEEDED:
-                        del inflight[ns]
+                        slots.remove(slot)
                         w.trials += 1
                         on_result(trial, wrapped.result)
                         freed = True
@@ -356,26 +410,36 @@ def run_trials(pool: WorkerPool, trials: list, *, should_stop: Callable[[], bool
                     message = wrapped.result.message
                     if wrapped.status == GoalStatus.STATUS_CANCELED or message.startswith("node shutting down"):
                         lost = f"ended trial {trial.trial_id} early (status {wrapped.status}: {message})"
-                    else:   # a simulator failure is not a stability verdict: stop with its reason
-                        raise RuntimeError(f"sim worker {label(ns)} did not execute trial {trial.trial_id} "
-                                           f"(status {wrapped.status}): {message}")
-                elif not w.present:
+                        break
+                    # a simulator failure is not a stability verdict: stop with its reason
+                    raise RuntimeError(f"sim worker {label(ns)} did not execute trial {trial.trial_id} "
+                                       f"(status {wrapped.status}): {message}")
+                if not slots:
+                    del inflight[ns]
+                    continue
+                now = time.monotonic()
+                head = slots[0]
+                if not head.running:         # its trial starts now: the stall clock starts with it
+                    head.running, head.t_alive = True, now
+                if not lost and not w.present:
                     lost = "left the graph"
-                elif now - slot.t_alive > timeout:
-                    lost = f"gave no sign of life for {now - slot.t_alive:.1f} s (stall timeout {timeout:.1f} s)"
+                elif not lost and now - head.t_alive > timeout:
+                    lost = f"gave no sign of life for {now - head.t_alive:.1f} s (stall timeout {timeout:.1f} s)"
                 if lost:
                     del inflight[ns]
-                    _lose(pool, slot, lost, pending, log)
+                    for slot in reversed(slots):      # the waiting ones first: the running one is abandoned
+                        _lose(pool, slot, lost, pending, log)
                     freed = True
             if (pending or inflight) and not (freed and pending):
                 pool.sleep(poll_s)      # a freed worker with trials pending: dispatch at once
     finally:
-        for slot in inflight.values():      # cancelled / failed: stop what still runs
-            if slot.handle is not None and slot.handle.accepted:
-                try:
-                    slot.handle.cancel_goal_async()
-                except Exception:
-                    pass
+        for slots in inflight.values():      # cancelled / failed: stop what still runs
+            for slot in slots:
+                if slot.handle is not None and slot.handle.accepted:
+                    try:
+                        slot.handle.cancel_goal_async()
+                    except Exception:
+                        pass
 
 
 def _lose(pool: WorkerPool, slot: _Slot, reason: str, pending, log) -> None:
