@@ -18,7 +18,11 @@ run recorder must subscribe to ``<ns>/foot_pressure_series`` (the trial's verdic
 ``/stability_verdict``; without a monitor for its namespace no verdict would ever arrive), for
 ``JOIN_SETTLE_S`` already (the series is volatile: the publisher must have matched the monitor).
 
-Re-dispatch (:func:`run_trials`): a trial whose worker is lost goes back to the queue with a new
+Dispatch (:func:`run_trials`): every usable worker gets a trial, and while more trials are
+pending than workers are busy, the next one too (``PIPELINE_DEPTH``): it waits in the sim and
+starts as the current one ends. The stall timeout counts from when a trial starts running.
+
+Re-dispatch: a trial whose worker is lost (with the one waiting behind it) goes back to the queue with a new
 trial id (``<id>-r1``, ``-r2``, ...; same gait, same noise seed) and runs on another worker. Lost
 means: the worker's server left the graph; or its goal ended ABORTED / CANCELED without our asking
 (``node shutting down ...``: a Ctrl-C'd worker); or no sign of life (goal response, a run's
