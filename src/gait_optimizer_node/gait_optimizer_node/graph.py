@@ -40,6 +40,7 @@ from gait_optimizer_node.executors import GraphExecutors  # noqa: F401 (graph.Gr
 from gait_sim_node import spin
 # the nodes' own defaults (one place each; light modules: numpy at most)
 from gait_sim_node.method import SEQUENCE_CYCLES
+from mocap_preprocessor_node.options import DEFAULT_FORMAT, FORMATS
 from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ
 from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
@@ -83,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_workers, default=2, help="simulator workers evaluating candidates in parallel")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH / MVNX); default: the built-in normative human gait")
-    p.add_argument("--format", default="auto", choices=("auto", "bvh", "mvnx"), help="format of --reference files")
+    p.add_argument("--format", default=DEFAULT_FORMAT, choices=FORMATS, help="format of --reference files")
     p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K of the human sequences")
     p.add_argument("--initial-gait", default="cpg", help="'cpg' or a HOAP-2 CSV motion file")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation noise of the workers")

@@ -21,6 +21,7 @@ import numpy as np
 from gait_sim_node.method import SEQUENCE_CYCLES
 
 from .errors import MocapError
+from .options import AVERAGING, DEFAULT_AVERAGING, DEFAULT_FORMAT, DEFAULT_SHOULDER_FRAME, FORMATS, SHOULDER_FRAMES
 
 
 def read_gait_csv(path):
@@ -86,13 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="output .csv (or .npz)")
     p.add_argument("--robot-gait", default="", help="robot gait CSV (time_s,<joints>) or HOAP-2 motion file")
     p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K per sequence (default %(default)s)")
-    p.add_argument("--format", default="auto", choices=("auto", "bvh", "mvnx"))
+    p.add_argument("--format", default=DEFAULT_FORMAT, choices=FORMATS)
     p.add_argument("--plots", default="", metavar="DIR", help="write PNG plots of every stage here")
-    p.add_argument("--average", default="tree", choices=("tree", "dba"),
+    p.add_argument("--average", default=DEFAULT_AVERAGING, choices=AVERAGING,
                    help="DTW averaging: the paper's tree-like averaging or DBA")
     p.add_argument("--strict-cycles", action="store_true",
                    help="fail instead of using fewer cycles than --cycles")
-    p.add_argument("--shoulder-frame", default="neck", choices=("neck", "chest"),
+    p.add_argument("--shoulder-frame", default=DEFAULT_SHOULDER_FRAME, choices=SHOULDER_FRAMES,
                    help="frame the upper-arm direction is measured in (METHOD.md: neck)")
     return p
 

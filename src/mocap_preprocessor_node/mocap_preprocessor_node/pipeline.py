@@ -14,10 +14,11 @@ from gait_sim_node.method import SEQUENCE_CYCLES
 from . import preprocess as pp
 from .errors import MocapError
 from .normative import normative_angles
+from .options import (DEFAULT_AVERAGING, DEFAULT_KNEE_JOINT, DEFAULT_SHOULDER_FRAME,  # noqa: F401
+                      FORMATS)
 from .retarget import RETARGET_TABLE, HumanAngles, retarget
 
 _LOG = logging.getLogger(__name__)
-FORMATS = ("auto", "bvh", "mvnx")
 
 
 @dataclass
@@ -54,7 +55,7 @@ def guess_format(path, fmt: str | None = None) -> str:
 
 
 def load_angles(path, fmt: str | None = None, joint_names=None, segment_map=None,
-                shoulder_frame: str = "neck") -> HumanAngles:
+                shoulder_frame: str = DEFAULT_SHOULDER_FRAME) -> HumanAngles:
     """Import one recording and retarget it to ``joint_names`` (default: the 21 walking
     joints). Returns HumanAngles (T, J) rad."""
     kind = guess_format(path, fmt)
@@ -98,8 +99,8 @@ def check_robot_gait(joint_names, times, positions, knee_joint: str):
 
 
 def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_positions,
-                      cycles: int = SEQUENCE_CYCLES, allow_fewer: bool = True, average: str = "tree",
-                      despike: bool = True, knee_joint: str = "lleg_joint_4",
+                      cycles: int = SEQUENCE_CYCLES, allow_fewer: bool = True, average: str = DEFAULT_AVERAGING,
+                      despike: bool = True, knee_joint: str = DEFAULT_KNEE_JOINT,
                       keep_trace: bool = False) -> Reference:
     """Run steps 2-6 on already retargeted recordings.
 
@@ -187,7 +188,7 @@ def preprocess_angles(recordings: list, robot_joint_names, robot_times, robot_po
 
 
 def preprocess_files(paths, robot_joint_names, robot_times, robot_positions, cycles: int = SEQUENCE_CYCLES,
-                     fmt: str | None = None, segment_map=None, shoulder_frame: str = "neck",
+                     fmt: str | None = None, segment_map=None, shoulder_frame: str = DEFAULT_SHOULDER_FRAME,
                      **opts) -> Reference:
     """Import + retarget every file in ``paths`` (BVH/MVNX, format guessed unless ``fmt``),
     then ``preprocess_angles`` (``opts``: allow_fewer, average, despike, knee_joint,

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.signal import find_peaks, medfilt
 
 from .errors import MocapError
+from .options import DEFAULT_AVERAGING
 from .retarget import mirror_partner, mirror_sign
 
 
@@ -194,7 +195,7 @@ def dtw_numpy_path(a: np.ndarray, b: np.ndarray, window: int | None = None) -> n
     return np.asarray(path[::-1], dtype=int)
 
 
-def dtw_average(seqs: list, method: str = "tree", window_frac: float = 0.1,
+def dtw_average(seqs: list, method: str = DEFAULT_AVERAGING, window_frac: float = 0.1,
                 max_iter: int = 10, length: int | None = None, path_fn=None) -> np.ndarray:
     """Average several K-cycle sequences with DTW (METHOD.md step 3).
 

@@ -33,11 +33,11 @@ from gait_sim_node import trajectories
 from gait_sim_node.method import SEQUENCE_CYCLES
 from gait_sim_node.qos import LATCHED_QOS
 
-from . import pipeline
+from . import options, pipeline
 from .errors import MocapError
 
-_CHOICES = {"format": ("auto", "bvh", "mvnx"), "averaging": ("tree", "dba"),
-            "shoulder_frame": ("neck", "chest")}
+_CHOICES = {"format": options.FORMATS, "averaging": options.AVERAGING,
+            "shoulder_frame": options.SHOULDER_FRAMES}
 
 
 def trajectory_to_arrays(msg: JointTrajectory):
@@ -70,18 +70,18 @@ class PreprocessorNode(Node):
         super().__init__("mocap_preprocessor", **kwargs)
         self.declare_parameter("input_files", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
             description="BVH / MVNX recordings; empty = built-in normative human gait"))
-        self.declare_parameter("format", "auto", ParameterDescriptor(
-            description="auto (by extension) | bvh | mvnx", additional_constraints="auto, bvh, mvnx"))
+        self.declare_parameter("format", options.DEFAULT_FORMAT, ParameterDescriptor(
+            description="auto (by extension) | bvh | mvnx", additional_constraints=", ".join(options.FORMATS)))
         self.declare_parameter("cycles", SEQUENCE_CYCLES, ParameterDescriptor(
             description="gait cycles K per sequence",
             integer_range=[IntegerRange(from_value=1, to_value=50, step=1)]))
         self.declare_parameter("allow_fewer_cycles", True, ParameterDescriptor(
             description="use fewer cycles (with a warning) when a recording is too short"))
-        self.declare_parameter("averaging", "tree", ParameterDescriptor(
+        self.declare_parameter("averaging", options.DEFAULT_AVERAGING, ParameterDescriptor(
             description="tree (paper: tree-like DTW averaging) | dba (DTW barycenter averaging)"))
-        self.declare_parameter("shoulder_frame", "neck", ParameterDescriptor(
+        self.declare_parameter("shoulder_frame", options.DEFAULT_SHOULDER_FRAME, ParameterDescriptor(
             description="frame for the shoulder approximation: neck (METHOD.md) | chest"))
-        self.declare_parameter("knee_joint", "lleg_joint_4", ParameterDescriptor(
+        self.declare_parameter("knee_joint", options.DEFAULT_KNEE_JOINT, ParameterDescriptor(
             description="robot knee used for segmentation and peak matching"))
         bad = self._validate([self.get_parameter(n) for n in
                               ("format", "cycles", "averaging", "shoulder_frame", "knee_joint")])

@@ -52,6 +52,7 @@ from gait_sim_node.joints import WALKING_JOINTS
 
 from .errors import MocapError
 from .motion import Motion
+from .options import DEFAULT_SHOULDER_FRAME
 
 #: The HOAP-2's 21 walking joints in the Webots controller enum order (HOAP2_SPEC.md §5), from
 #: ``gait_sim_node.joints``. Only a default: the run-time list comes from the /robot_gait message.
@@ -272,7 +273,7 @@ def arm_angles(u: np.ndarray, f: np.ndarray):
 
 
 def retarget(motion: Motion, joint_names=DEFAULT_ROBOT_JOINTS, segment_map: dict | None = None,
-             shoulder_frame: str = "neck") -> HumanAngles:
+             shoulder_frame: str = DEFAULT_SHOULDER_FRAME) -> HumanAngles:
     """Joint angles of the human recording for the given robot joints.
 
     motion : Motion (T frames); joint_names : robot joints (names of RETARGET_TABLE; others
