@@ -6,9 +6,10 @@ patterns, default ``["*"]``, matched at run time, :mod:`gait_sim_node.namespaces
 ``/optimization_progress`` and the latched ``/robot_gait`` and ``/human_reference``, and, for
 viewers (RViz2, Foxglove), to every worker's latched ``<ns>/robot_description`` (the URDF) and
 to each run's ``<ns>/robot_state_series`` (below); while a recording is open (``start(path)``
-.. ``stop()``, called by the optimizer node in the same process) every message goes to a :class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest
-messages are written when a recording starts, so every bag is self-contained (a bag opened in
-Foxglove has the URDF from its first moment). ``tf2_msgs/msg/TFMessage`` and
+.. ``stop()``, called by the optimizer node in the same process) every message goes to a
+:class:`~gait_recorder.recording.BagRecorder`. The latched topics' latest messages are written
+when a recording starts, so every bag is self-contained (a bag opened in Foxglove has the URDF
+from its first moment). ``tf2_msgs/msg/TFMessage`` and
 ``std_msgs/msg/String`` are in rosbags' Jazzy typestore, so they need no registration (the
 gait_interfaces types are registered from their .msg files, ``recording.make_typestore``).
 

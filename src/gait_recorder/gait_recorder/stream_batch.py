@@ -23,6 +23,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from gait_interfaces.msg import FootPressure
+from gait_sim_node.sim_params import on_grid
 
 #: (dtype, count) of a field that varies per row: count 1 = a scalar, n = an array of exactly n.
 FieldSpec = tuple[np.dtype, int]
@@ -115,6 +116,13 @@ def _stamps_ns(series) -> np.ndarray:
     return start_ns + np.round(np.frombuffer(series.stamps, dtype=float) * 1e9).astype(np.int64)
 
 
+def _on_grid(series, every: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sample positions, their stamps [int ns]) of a RobotStateSeries' samples on the grid of a
+    stream decimated to ``every`` (``gait_sim_node.sim_params.on_grid``, the message's rule)."""
+    sel = np.flatnonzero(on_grid(np.frombuffer(series.index, dtype=np.uint32), every))
+    return sel, _stamps_ns(series)[sel]
+
+
 def _stamp_columns(ns: np.ndarray) -> dict:
     return {"header.stamp.sec": ns // 1_000_000_000, "header.stamp.nanosec": ns % 1_000_000_000}
 
@@ -126,8 +134,7 @@ class StreamExpander:
 
     def __init__(self) -> None:
         self._js: dict[tuple, RowSerializer] = {}
-        self._fp: tuple[str, RowSerializer] | None = None
-        self._fp_by_length: dict[int, RowSerializer] = {}
+        self._fp: dict[int, tuple[str, RowSerializer]] = {}      # trial_id length -> (last trial_id, serializer)
         self._tf: dict[tuple, object] = {}
 
     def tf(self, series) -> list[bytes]:
@@ -137,8 +144,7 @@ class StreamExpander:
         frames = tuple(zip(series.tf_parent, series.tf_child))
         if not every or not frames:
             return []
-        idx = np.frombuffer(series.index, dtype=np.uint32)
-        sel = np.flatnonzero(idx % every == 0)
+        sel, stamps = _on_grid(series, every)
         values = np.frombuffer(series.tf_transforms, dtype=float).reshape(-1, len(frames), 7)
         if len(values) != len(sel):
             raise ValueError(f"robot_state_series: {len(values)} poses for {len(sel)} samples on the /tf grid")
@@ -146,9 +152,9 @@ class StreamExpander:
             return []
         template = self._tf.get(frames)
         if template is None:
-            from gait_sim_node.sim_messages import TfTemplate
+            from gait_sim_node.sim_messages import TfTemplate      # loads MuJoCo: only once /tf is recorded
             template = self._tf[frames] = TfTemplate(frames)
-        return template.fill_rows(values, _stamps_ns(series)[sel])
+        return template.fill_rows(values, stamps)
 
     def joint_states(self, series) -> list[bytes]:
         """The serialized ``sensor_msgs/JointState`` of every sample on the /joint_states grid."""
@@ -157,8 +163,7 @@ class StreamExpander:
             return []
         names = tuple(series.name)
         j = len(names)
-        idx = np.frombuffer(series.index, dtype=np.uint32)
-        sel = np.flatnonzero(idx % every == 0)
+        sel, stamps = _on_grid(series, every)
         ser = self._js.get(names)
         if ser is None:
             template = JointState(name=list(names))
@@ -166,7 +171,7 @@ class StreamExpander:
             vec = (np.dtype("<f8"), j)
             ser = self._js[names] = RowSerializer(template, {**_STAMP_FIELDS, "position": vec,
                                                              "velocity": vec, "effort": vec})
-        cols = _stamp_columns(_stamps_ns(series)[sel])
+        cols = _stamp_columns(stamps)
         for f in ("position", "velocity", "effort"):
             cols[f] = np.frombuffer(getattr(series, f), dtype=float).reshape(-1, j)[sel]
         return ser.serialize(cols) if len(sel) else []
@@ -176,22 +181,21 @@ class StreamExpander:
         every = int(series.foot_pressure_every)
         if not every:
             return []
-        idx = np.frombuffer(series.index, dtype=np.uint32)
-        sel = np.flatnonzero(idx % every == 0)
+        sel, stamps = _on_grid(series, every)
         if not len(sel):
             return []
-        if self._fp is None or self._fp[0] != series.trial_id:
-            # the layout depends on the trial_id's length only: the fields are located once per length
+        # the layout depends on the trial_id's length only: the fields are located once per length
+        length = len(series.trial_id.encode())
+        trial_id, ser = self._fp.get(length, ("", None))
+        if ser is None or trial_id != series.trial_id:
             template = FootPressure(trial_id=series.trial_id)
-            known = self._fp_by_length.get(len(series.trial_id.encode()))
-            ser = known.with_template(template) if known is not None else RowSerializer(template, {
+            ser = ser.with_template(template) if ser is not None else RowSerializer(template, {
                 **_STAMP_FIELDS, "repetition": (np.dtype("<u4"), 1), "phase": (np.dtype("u1"), 1),
                 **{f: (np.dtype("<f8"), 1) for f in _FORCES}})
-            self._fp_by_length[len(series.trial_id.encode())] = ser
-            self._fp = (series.trial_id, ser)
-        cols = _stamp_columns(_stamps_ns(series)[sel])
+            self._fp[length] = (series.trial_id, ser)
+        cols = _stamp_columns(stamps)
         cols["repetition"] = np.full(len(sel), int(series.repetition))
         cols["phase"] = np.frombuffer(series.phase, dtype=np.uint8)[sel]
         for f in _FORCES:
             cols[f] = np.frombuffer(getattr(series, f), dtype=float)[sel]
-        return self._fp[1].serialize(cols)
+        return ser.serialize(cols)

@@ -28,7 +28,7 @@ def _series(trial_id: str, rep: int, n: int, first: float) -> RobotStateSeries:
     poses = np.zeros((len(idx[idx % 12 == 0]), len(_FRAMES), 7))
     poses[:, :, 6] = 1.0
     poses[:, 0, 0] = values[idx % 12 == 0]
-    return state_series(trial_id, rep, 10.0 * rep, ["a", "b"], 4, 8, idx, (idx + 1) / 100.0,
+    return state_series(trial_id, rep, 10.0 * rep, (idx[-1] + 1) / 100.0, ["a", "b"], 4, 8, idx, (idx + 1) / 100.0,
                         np.full(n, 2), np.c_[values, -values], np.zeros((n, 2)), np.zeros((n, 2)),
                         np.c_[values, values, values, values], 12 if TFMessage is not None else 0,
                         _FRAMES if TFMessage is not None else (), poses if TFMessage is not None else None)

@@ -101,14 +101,15 @@ def trial_close_series(trial_id: str, runs_completed: int, stamp: float) -> Foot
     return msg
 
 
-def state_series(trial_id: str, repetition: int, run_start: float, joint_names, every_js: int, every_fp: int,
-                 index, times, phase, qpos, qvel, torque, pressures, every_tf: int = 0, tf_frames=(),
-                 tf_transforms=None) -> RobotStateSeries:
+def state_series(trial_id: str, repetition: int, run_start: float, duration: float, joint_names, every_js: int,
+                 every_fp: int, index, times, phase, qpos, qvel, torque, pressures, every_tf: int = 0,
+                 tf_frames=(), tf_transforms=None) -> RobotStateSeries:
     """The RobotStateSeries of one run (RobotStateSeries.msg): the samples the streams are
     decimated to, in one message.
 
     Args:
         run_start: the node's simulated time [s] at the run's start.
+        duration: s from the run's start to its last executed sample (``run_duration``).
         joint_names: (J,) names of the columns of ``qpos`` / ``qvel`` / ``torque``.
         every_js, every_fp, every_tf: the /joint_states, /foot_pressure and /tf decimations (0 =
             that stream off).
@@ -118,14 +119,13 @@ def state_series(trial_id: str, repetition: int, run_start: float, joint_names, 
         tf_frames: (F,) ``(parent, child)`` frame pairs; tf_transforms: (M, F, 7) x y z qx qy qz qw
             of the M samples with ``index % every_tf == 0``.
     Returns:
-        The message; header stamp = run_start + times[-1] (run_start when N = 0).
+        The message; header stamp = run_start + duration (as the run's FootPressureSeries).
     """
-    times = np.asarray(times, dtype=float)
     msg = RobotStateSeries(trial_id=trial_id, repetition=int(repetition), name=list(joint_names),
                            joint_states_every=int(every_js), foot_pressure_every=int(every_fp),
                            tf_every=int(every_tf), tf_parent=[p for p, _ in tf_frames],
                            tf_child=[c for _, c in tf_frames])
-    set_stamp(msg.header.stamp, run_start + (float(times[-1]) if len(times) else 0.0))
+    set_stamp(msg.header.stamp, run_start + duration)
     set_stamp(msg.run_start, run_start)
 
     # array.array from raw bytes: no per-element conversion or checks in the message setters

@@ -98,6 +98,15 @@ def stream_every(rate_hz: float) -> int:
     return max(1, int(round(CONTROL_RATE_HZ / rate_hz)))
 
 
+def on_grid(index, every: int) -> np.ndarray:
+    """(N,) bool: which of a RobotStateSeries' samples (control sample ``index`` (N,)) belong on
+    a stream decimated to every ``every``-th control sample (0 = the stream is off: none).
+    The stream decimation as RobotStateSeries.msg states it, for the sim that fills the message
+    and the recorder that reads it (no MuJoCo imported here)."""
+    index = np.asarray(index)
+    return (index % every == 0) if every else np.zeros(len(index), dtype=bool)
+
+
 def run_seed(base: int, n: int) -> int:
     """Seed (uint32) of a node's n-th run in its own sequence: decorrelated over n and base."""
     return int(np.random.SeedSequence([int(base), int(n)]).generate_state(1)[0])

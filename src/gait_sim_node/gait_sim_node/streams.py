@@ -20,6 +20,7 @@ from gait_interfaces.msg import FootPressure
 
 from . import trial as trial_mod
 from .sim_messages import run_duration, state_series
+from .sim_params import on_grid
 from .trajectories import set_stamp
 
 #: Control samples between two checks whether a live stream has a subscriber: one fall-check
@@ -57,7 +58,6 @@ class StreamPublisher:
         self.rtf = 0.0
         self.base_time = 0.0          # node sim clock [s] at the start of the current run
         self.last_time = 0.0          # run time [s] of the last sample seen in the current run
-        self.count = 0                # on_sample calls in the current run
         self.wall0 = 0.0              # wall clock [s] at the trial start (pacing)
         self.sim0 = 0.0               # node sim clock [s] at the trial start (pacing)
         self.live_js = self.live_fp = self.live_tf = False   # the stream has a subscriber
@@ -99,7 +99,6 @@ class StreamPublisher:
         self.fp.repetition = k
         self.base_time = sim_clock
         self.last_time = 0.0
-        self.count = 0
         self._check_live()
         self._next_check = LIVE_CHECK_EVERY
 
@@ -108,9 +107,6 @@ class StreamPublisher:
         self.live_js = bool(self.every_js) and node._js_pub.get_subscription_count() > 0
         self.live_fp = bool(self.every_fp) and node._fp_pub.get_subscription_count() > 0
         self.live_tf = bool(self.every_tf) and node._tf_pub.get_subscription_count() > 0
-
-    def _grid(self, index: np.ndarray, every: int) -> np.ndarray:
-        return (index % every == 0) if every else np.zeros(len(index), dtype=bool)
 
     def run_series(self, out: trial_mod.RunOutcome):
         """The RobotStateSeries of the run ``out`` (run with ``capture=True`` and this object's
@@ -121,20 +117,18 @@ class StreamPublisher:
         c = out.captured
         if c is None:
             raise ValueError("run_series needs a run executed with capture=True")
-        js, fp, tf = (self._grid(c.index, k) for k in (self.every_js, self.every_fp, self.every_tf))
-        rows = js | fp | tf
+        tf = on_grid(c.index, self.every_tf)
+        rows = on_grid(c.index, self.every_js) | on_grid(c.index, self.every_fp) | tf
         index = c.index[rows]
         frames = self.node.frames.frames if self.every_tf else ()
         poses = None
         if frames:
             transforms = self.node.frames.transforms
             poses = np.array([transforms(b, q) for b, q in zip(c.base[tf], c.qpos[tf])]).reshape(-1, len(frames), 7)
-        msg = state_series(self.fp.trial_id, self.fp.repetition, self.base_time, self._joint_names,
-                           self.every_js, self.every_fp, index, c.times[rows], c.phase[rows],
-                           c.qpos[rows], c.qvel[rows], c.torque[rows], c.pressures[rows],
-                           self.every_tf, frames, poses)
-        set_stamp(msg.header.stamp, self.base_time + run_duration(out))
-        return msg
+        return state_series(self.fp.trial_id, self.fp.repetition, self.base_time, run_duration(out),
+                            self._joint_names, self.every_js, self.every_fp, index, c.times[rows], c.phase[rows],
+                            c.qpos[rows], c.qvel[rows], c.torque[rows], c.pressures[rows],
+                            self.every_tf, frames, poses)
 
     def run_clock(self) -> float:
         """Node sim time [s] of the last sample seen in the current run."""
@@ -144,7 +138,6 @@ class StreamPublisher:
         """TrialRunner callback (every ``sample_every``-th control sample and the run's last):
         publish the decimated streams (control sample index i = 0, k, 2k, ... of the run), pace."""
         i = s.index
-        self.count += 1
         self.last_time = s.time
         t = self.base_time + s.time
         if i >= self._next_check:

@@ -216,8 +216,8 @@ class CapturedStates:
     up to and including a fall: M samples with control sample ``index`` (M,), ``times`` (M,) [s
     since the run started, (index + 1) / control rate, as ``Sample.time``], ``phase`` (M,),
     ``qpos`` / ``qvel`` / ``torque`` (M, 25) in ``joint_names`` order [rad, rad/s, N·m],
-    ``pressures`` (M, 4) [N] LF, LB, RF, RB, ``base`` (M, 7) the free root joint's qpos. Sample
-    The grid's samples and the run's last one, as ``on_sample`` sees them."""
+    ``pressures`` (M, 4) [N] LF, LB, RF, RB, ``base`` (M, 7) the free root joint's qpos: the
+    grid's samples and the run's last one, as ``on_sample`` sees them."""
 
     index: np.ndarray
     times: np.ndarray
@@ -834,11 +834,12 @@ class TrialRunner:
             fwd, swing = 0.0, float("nan")
         captured = None
         if capture:     # the captured slots up to and including the last executed sample
+            # (views: the buffers are this run's own)
             m_ = int(np.searchsorted(b_i[:cap[0]], n_done - 1, side="right"))
-            idx = b_i[:m_].copy()
-            captured = CapturedStates(index=idx, times=(idx + 1) * dt_c, phase=np.asarray(phase)[idx].copy(), qpos=b_q[:m_].copy(),
-                                      qvel=b_v[:m_].copy(), torque=b_f[:m_].copy(),
-                                      pressures=rec[idx][:, self.padr], base=b_b[:m_].copy())
+            idx = b_i[:m_]
+            captured = CapturedStates(index=idx, times=(idx + 1) * dt_c, phase=np.asarray(phase)[idx],
+                                      qpos=b_q[:m_], qvel=b_v[:m_], torque=b_f[:m_],
+                                      pressures=rec[idx][:, self.padr], base=b_b[:m_])
         return RunOutcome(fell=fell, fall_time=fall_time, fall_reason=reason, pressures=pr,
                           pressure_times=np.arange(n_exec) * dt_c, torso=tor,
                           lateral_swing=swing, forward_distance=fwd, n_cycles=int(n_cyc),
