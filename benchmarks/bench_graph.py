@@ -50,15 +50,22 @@ class _Handle:  # the evaluation path only polls for cancellation
     is_cancel_requested = False
 
 
-def _evaluate(optimizer, alphas, repetitions, workers):
-    """Warm up every worker, then time ``evaluate_gaits`` over ``alphas``: (evaluations/s, stable flags)."""
+def _warm_graph(optimizer, alphas, repetitions, workers, run_name):
+    """The candidates' goal gaits (from the graph's references), a recording named ``run_name``
+    started, and one trial on every worker done: the gaits (JointTrajectory each)."""
     from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     problem = problem_from_trajectories(*optimizer.wait_references(_Handle()))
     gaits = [arrays_to_trajectory(problem.joint_names, problem.times, problem.gait(a)) for a in alphas]
-    optimizer.start_recording(f"bench_{workers}")
+    optimizer.start_recording(run_name)
     warm = optimizer.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
                                     list(range(workers)), _Handle())
     assert len(warm) == workers
+    return gaits
+
+
+def _evaluate(optimizer, alphas, repetitions, workers):
+    """Warm up every worker, then time ``evaluate_gaits`` over ``alphas``: (evaluations/s, stable flags)."""
+    gaits = _warm_graph(optimizer, alphas, repetitions, workers, f"bench_{workers}")
     t = time.perf_counter()
     out = optimizer.evaluate_gaits(gaits, [f"e{k}" for k in range(len(gaits))], repetitions,
                                    [1000 + k for k in range(len(gaits))], _Handle())
@@ -79,25 +86,20 @@ def through_processes(alphas, repetitions, workers, rates=()):
         return _evaluate(g.optimizer, alphas, repetitions, workers)
 
 
-def _cpu_s(pids) -> float:
-    """User + system CPU seconds used so far by the processes ``pids`` (Linux /proc)."""
-    tick = os.sysconf("SC_CLK_TCK")
-    total = 0
-    for pid in pids:
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            total += int(fields[11]) + int(fields[12])      # utime, stime (fields 14 and 15)
-        except OSError:
-            pass
-    return total / tick
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds used so far by process ``pid`` (Linux /proc; 0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")      # utime, stime (fields 14, 15)
 
 
 def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
     """Offline and the process graph side by side, alternating chunks of ``alphas``: the two
     lists of chunk wall times [s] and the graph children's CPU share [cores] during offline."""
     from gait_optimizer_node import graph
-    from gait_optimizer_node.conversions import arrays_to_trajectory, problem_from_trajectories
     from gait_optimizer_node.graph_eval import ProcessGraph
     from gait_optimizer_node.local_eval import LocalEvaluator
 
@@ -109,18 +111,14 @@ def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
     with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=1) as ev, \
             ProcessGraph(args) as g:
         opt = g.optimizer
-        ref = problem_from_trajectories(*opt.wait_references(_Handle()))
-        gaits = [arrays_to_trajectory(ref.joint_names, ref.times, ref.gait(a)) for a in alphas]
-        opt.start_recording(f"paired_{workers}")
+        gaits = _warm_graph(opt, alphas, repetitions, workers, f"paired_{workers}")
         ev([alphas[0]])                                   # warm up: pool start, model load
-        opt.evaluate_gaits(gaits[:workers], [f"warm{k}" for k in range(workers)], repetitions,
-                           list(range(workers)), _Handle())
-        pids = [c.proc.pid for c in g.children]
+        pids = [c.proc.pid for c in g.children] + [os.getpid()]      # the children, then this process
         labels = [c.spec.label for c in g.children] + ["optimizer + recorder (this process)"]
         for r in range(rounds):
             for variant in (("offline", "graph") if r % 2 == 0 else ("graph", "offline")):
-                t, cpu = time.perf_counter(), _cpu_s(pids)
-                per = [_cpu_s([pid]) for pid in pids] + [_cpu_s([os.getpid()])]
+                t = time.perf_counter()
+                per = [_cpu_s(pid) for pid in pids]
                 if variant == "offline":
                     ev.reset(1)
                     ev(alphas)
@@ -130,13 +128,13 @@ def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
                     assert len(out) == len(gaits)
                 wall = time.perf_counter() - t
                 times[variant].append(wall)
-                if variant == "offline":
-                    idle_cpu += _cpu_s(pids) - cpu
+                used = [_cpu_s(pid) - before for pid, before in zip(pids, per)]
+                if variant == "offline":          # the graph's children only (offline-1 runs here)
+                    idle_cpu += sum(used[:-1])
                     idle_wall += wall
                 else:
-                    after = [_cpu_s([pid]) for pid in pids] + [_cpu_s([os.getpid()])]
-                    for label, a, b in zip(labels, per, after):
-                        busy[label] = busy.get(label, 0.0) + (b - a)
+                    for label, u in zip(labels, used):
+                        busy[label] = busy.get(label, 0.0) + u
             print(f"  {workers} worker(s), round {r + 1}/{rounds}: offline {len(alphas) / times['offline'][-1]:.2f}, "
                   f"graph {len(alphas) / times['graph'][-1]:.2f} evaluations/s", flush=True)
     n = rounds * len(alphas)

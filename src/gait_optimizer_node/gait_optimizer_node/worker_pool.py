@@ -42,6 +42,7 @@ import time
 from typing import Callable, Optional
 
 from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
 
 from gait_optimizer_node.optimizers import OptimizationCancelled
 # the one meaning of sim_namespaces (shared with the monitor and the recorder); re-exported
@@ -76,7 +77,7 @@ JOIN_SETTLE_S = 3.0
 PIPELINE_DEPTH = 2
 
 
-def request_safe_action_client(node, action_type, name: str, **kwargs):
+class RequestSafeActionClient(ActionClient):
     """An rclpy ActionClient whose requests cannot lose their response.
 
     rclpy 7.1.6 (Jazzy) sends a goal / result / cancel request first and registers the request's
@@ -89,30 +90,26 @@ def request_safe_action_client(node, action_type, name: str, **kwargs):
     the public ``send_goal_async`` / ``ClientGoalHandle.get_result_async`` / ``cancel_goal_async``
     call, and the executor's ``take_data``).
     """
-    from rclpy.action import ActionClient
 
-    class _Client(ActionClient):
-        def __init__(self, *args, **kw):
-            super().__init__(*args, **kw)
-            self._request_lock = threading.RLock()
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self._request_lock = threading.RLock()
 
-        def take_data(self):
-            with self._request_lock:
-                return super().take_data()
+    def take_data(self):
+        with self._request_lock:
+            return super().take_data()
 
-        def send_goal_async(self, *args, **kw):
-            with self._request_lock:
-                return super().send_goal_async(*args, **kw)
+    def send_goal_async(self, *args, **kw):
+        with self._request_lock:
+            return super().send_goal_async(*args, **kw)
 
-        def _get_result_async(self, *args, **kw):
-            with self._request_lock:
-                return super()._get_result_async(*args, **kw)
+    def _get_result_async(self, *args, **kw):
+        with self._request_lock:
+            return super()._get_result_async(*args, **kw)
 
-        def _cancel_goal_async(self, *args, **kw):
-            with self._request_lock:
-                return super()._cancel_goal_async(*args, **kw)
-
-    return _Client(node, action_type, name, **kwargs)
+    def _cancel_goal_async(self, *args, **kw):
+        with self._request_lock:
+            return super()._cancel_goal_async(*args, **kw)
 
 
 def discover(node) -> dict:
@@ -216,8 +213,8 @@ class WorkerPool:
         log = self.node.get_logger()
         for ns in sorted(found - set(self.workers)):
             from gait_interfaces.action import ExecuteGait
-            self.workers[ns] = Worker(ns, request_safe_action_client(self.node, ExecuteGait, f"{ns}/{ACTION_NAME}",
-                                                                     callback_group=self.callback_group))
+            self.workers[ns] = Worker(ns, RequestSafeActionClient(self.node, ExecuteGait, f"{ns}/{ACTION_NAME}",
+                                                                  callback_group=self.callback_group))
         for ns, w in self.workers.items():
             was = w.present
             w.present = ns in found
