@@ -30,10 +30,11 @@ import sys
 import numpy as np
 
 from gait_optimizer_node.goals import DEFAULT_REPETITIONS
+from gait_optimizer_node.graph import DEFAULT_WORKERS
 from gait_optimizer_node.optimizers import METHODS, method_defaults
 from gait_optimizer_node.problem import BALANCE_MODES
 from gait_sim_node.method import SEQUENCE_CYCLES
-from gait_sim_node.trial import STABILIZERS
+from gait_sim_node.sim_params import STABILIZERS
 from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 from gait_optimizer_node.verification import VERIFY_RUNS, verified_best
 
@@ -68,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-evaluations", type=int, default=60, help="stability evaluations per restart")
     p.add_argument("--max-iterations", type=int, default=200, help="iteration cap per restart")
     p.add_argument("--repetitions", type=int, default=DEFAULT_REPETITIONS, help="runs per stability evaluation (paper: 5)")
-    p.add_argument("--workers", type=int, default=2, help="evaluation processes")
+    p.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                   help="evaluation processes (with --graph: sim worker processes)")
     p.add_argument("--seed", type=int, default=0, help="restart r of every method uses seed + r")
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g")
     p.add_argument("--verify-runs", type=int, default=VERIFY_RUNS,

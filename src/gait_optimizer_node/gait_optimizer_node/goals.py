@@ -12,6 +12,8 @@ from gait_optimizer_node.optimizers import METHODS, method_defaults  # noqa: F40
 from gait_sim_node.method import RUNS_PER_EVALUATION
 
 DEFAULT_MAX_ITERATIONS = 40
+#: The optimiser a client asks for when its user names none (OptimizeGait.method has no default).
+DEFAULT_METHOD = "hill_climbing"
 #: Method-specific iteration budgets where the default differs: hill climbing with the balance
 #: filter reaches its plateau in ~25 iterations, and 30 keeps the main job within 10 minutes.
 MAX_ITERATIONS_BY_METHOD = {"hill_climbing": 30}

@@ -41,12 +41,16 @@ from gait_sim_node import spin
 # the nodes' own defaults (one place each; light modules: numpy at most)
 from gait_sim_node.method import SEQUENCE_CYCLES
 from mocap_preprocessor_node.options import DEFAULT_FORMAT, FORMATS
-from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ
+from gait_sim_node.sim_params import (DEFAULT_INITIAL_GAIT, DEFAULT_JOINT_STATES_RATE_HZ, DEFAULT_NOISE_SCALE,
+                                      DEFAULT_PUBLISH_RATE_HZ, DEFAULT_REAL_TIME_FACTOR, DEFAULT_SEED,
+                                      DEFAULT_TF_RATE_HZ)
 from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 PROG = "ros2 run gait_optimizer_node graph"
 #: The layout of ``graph`` without --processes / --single-process (see the module doc).
 DEFAULT_SINGLE_PROCESS = False
+#: Simulator workers of the graph (and of ``experiment``): one per core of a 2-core machine.
+DEFAULT_WORKERS = 2
 
 
 def worker_namespaces(workers: int) -> list[str]:
@@ -81,22 +85,22 @@ def build_parser() -> argparse.ArgumentParser:
                       help="every node in this process, an executor per node (the integration tests' layout)"
                            + (" (default)" if DEFAULT_SINGLE_PROCESS else ""))
     p.set_defaults(single_process=DEFAULT_SINGLE_PROCESS)
-    p.add_argument("--workers", type=_workers, default=2, help="simulator workers evaluating candidates in parallel")
+    p.add_argument("--workers", type=_workers, default=DEFAULT_WORKERS, help="simulator workers evaluating candidates in parallel")
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH / MVNX); default: the built-in normative human gait")
     p.add_argument("--format", default=DEFAULT_FORMAT, choices=FORMATS, help="format of --reference files")
     p.add_argument("--cycles", type=int, default=SEQUENCE_CYCLES, help="gait cycles K of the human sequences")
-    p.add_argument("--initial-gait", default="cpg", help="'cpg' or a HOAP-2 CSV motion file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulation noise of the workers")
+    p.add_argument("--initial-gait", default=DEFAULT_INITIAL_GAIT, help="'cpg' or a HOAP-2 CSV motion file")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the simulation noise of the workers")
     p.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE, help="simulation noise scale (0 = deterministic)")
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g of the stability monitor")
     p.add_argument("--bag-dir", default="", help="where optimisation runs are recorded (default: bags/)")
-    p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = simulate as fast as possible")
+    p.add_argument("--real-time-factor", type=float, default=DEFAULT_REAL_TIME_FACTOR, help="0 = simulate as fast as possible")
     p.add_argument("--publish-rate", type=float, default=DEFAULT_PUBLISH_RATE_HZ,
                    help="Hz (sim time) of the workers' per-sample /foot_pressure (and /joint_states unless "
                         "--joint-states-rate is set); 0 = no streams. Verdicts come from "
                         "/foot_pressure_series (one message per run) whatever the rate")
-    p.add_argument("--joint-states-rate", type=float, default=0.0,
+    p.add_argument("--joint-states-rate", type=float, default=DEFAULT_JOINT_STATES_RATE_HZ,
                    help="Hz (sim time) of the workers' /joint_states; default 0 = --publish-rate (the sim's "
                         "joint_states_rate default), so --publish-rate 0 turns both streams off")
     p.add_argument("--tf-rate", type=float, default=DEFAULT_TF_RATE_HZ,

@@ -27,7 +27,7 @@ from gait_optimizer_node.goals import DEFAULT_REPETITIONS
 from gait_optimizer_node.local_eval import Evaluator
 from gait_optimizer_node.problem import Evaluation, GaitProblem
 from gait_sim_node.method import SEQUENCE_CYCLES
-from gait_sim_node.sim_params import DEFAULT_NOISE_SCALE
+from gait_sim_node.sim_params import DEFAULT_INITIAL_GAIT, DEFAULT_NOISE_SCALE
 from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 
 
@@ -165,7 +165,7 @@ def stream_arguments(publish_rate: "float | None" = None, joint_states_rate: "fl
     return argv
 
 
-def graph_arguments(workers: int, threshold: float, noise_scale: float, bag_dir: str, initial_gait: str = "cpg",
+def graph_arguments(workers: int, threshold: float, noise_scale: float, bag_dir: str, initial_gait: str = DEFAULT_INITIAL_GAIT,
                     reference=(), cycles: int = SEQUENCE_CYCLES, publish_rate: "float | None" = None,
                     joint_states_rate: "float | None" = None, tf_rate: "float | None" = None) -> list:
     """The graph's command line (``graph.build_parser``) for these settings. Rates in Hz of sim

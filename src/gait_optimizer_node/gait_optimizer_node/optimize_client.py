@@ -9,7 +9,9 @@ import argparse
 import sys
 
 # plain Python and numpy: no rclpy or MuJoCo before --help
-from gait_optimizer_node.goals import DEFAULT_BALANCE, DEFAULT_CONFIRMATIONS, DEFAULT_STABILIZER, METHODS
+from gait_optimizer_node.goals import (DEFAULT_BALANCE, DEFAULT_CONFIRMATIONS, DEFAULT_METHOD, DEFAULT_REPETITIONS,
+                                      DEFAULT_STABILIZER, METHODS)
+from gait_optimizer_node.optimizers import method_defaults
 from gait_optimizer_node.problem import BALANCE_MODES
 from gait_sim_node.sim_params import STABILIZERS
 
@@ -19,16 +21,16 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ros2 run gait_optimizer_node optimize",
         description="Optimise the HOAP-2's stable gait toward the human reference through the "
                     "/optimize_gait action of a running graph.")
-    p.add_argument("--method", default="hill_climbing", choices=METHODS, help="optimiser (default: %(default)s)")
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=METHODS, help="optimiser (default: %(default)s)")
     p.add_argument("--delta-alpha", type=float, default=0.0,
                    help="initial change rate per joint group, (0, 1]; 0 = the paper's value for the method")
     p.add_argument("--candidates", type=int, default=0, help="D, candidates per iteration (HC, PG, CMA-ES); 0 = default")
-    p.add_argument("--step-size", type=float, default=0.0, help="eta, policy-gradient step; 0 = default (0.2)")
+    p.add_argument("--step-size", type=float, default=0.0, help=f"eta, policy-gradient step; 0 = default ({method_defaults('policy_gradient')[2]:g})")
     p.add_argument("--max-iterations", type=int, default=0, help="iteration budget; 0 = default")
     p.add_argument("--seed", type=int, default=0, help="random seed of the optimiser and the simulation noise")
     p.add_argument("--workers", type=int, default=0,
                    help="use at most this many sim workers of the graph in parallel; 0 = all the graph has")
-    p.add_argument("--repetitions", type=int, default=0, help="runs per stability evaluation; 0 = default (5)")
+    p.add_argument("--repetitions", type=int, default=0, help=f"runs per stability evaluation; 0 = default ({DEFAULT_REPETITIONS})")
     p.add_argument("--balance", default="", choices=("", *BALANCE_MODES),
                    help=f"none = Eq. 3 as published, com = Eq. 3 + balance filter; default: the server's ({DEFAULT_BALANCE})")
     p.add_argument("--stabilizer", default="", choices=("", *STABILIZERS),

@@ -119,7 +119,9 @@ from .namespaces import SERIES_TOPIC, STATE_SERIES_TOPIC
 # The node's logic without the node (re-exported: part of this module's API, tested through it)
 from .sim_messages import (TfTemplate, gait_to_trajectory, outcome_to_series,  # noqa: F401
                            trajectory_to_gait, trial_close_series)
-from .sim_params import (CONTROL_RATE_HZ, DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_TF_RATE_HZ,  # noqa: F401
+from .sim_params import (CONTROL_RATE_HZ, DEFAULT_INITIAL_GAIT, DEFAULT_JOINT_STATES_RATE_HZ,  # noqa: F401
+                         DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_REAL_TIME_FACTOR, DEFAULT_SEED,
+                         DEFAULT_TF_RATE_HZ,
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
 from .streams import StreamPublisher
 from .trajectories import stamp_to_s
@@ -270,7 +272,7 @@ class SimNode(Node):
         ro = dict(read_only=True)
         self.declare_parameter("model", str(model_mod.SCENE_XML), ParameterDescriptor(
             description="MJCF scene of the HOAP-2 (path); default the package's models/scene.xml", **ro))
-        self.declare_parameter("initial_gait", "cpg", ParameterDescriptor(
+        self.declare_parameter("initial_gait", DEFAULT_INITIAL_GAIT, ParameterDescriptor(
             description="the robot's initial stable gait: 'cpg' (central pattern generator, "
                         "cpg.* parameters) or the path of a HOAP-2 CSV motion file", **ro))
         for f in dataclasses.fields(gait_mod.CPGParams):
@@ -282,7 +284,7 @@ class SimNode(Node):
             description="scale of the trial runner's seeded run noise: 1 = its default "
                         "(trial.NoiseConfig), 0 = deterministic runs",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)]))
-        self.declare_parameter("seed", 0, ParameterDescriptor(
+        self.declare_parameter("seed", DEFAULT_SEED, ParameterDescriptor(
             description="base of the node's own run-seed sequence (goals with use_seed=false)",
             integer_range=[IntegerRange(from_value=0, to_value=2 ** 62, step=1)]))
         self.declare_parameter("publish_rate", DEFAULT_PUBLISH_RATE_HZ, ParameterDescriptor(
@@ -290,7 +292,7 @@ class SimNode(Node):
                         f"(every k-th control sample, k = round({CONTROL_RATE_HZ:g} / publish_rate)); "
                         "0 = no stream (verdicts come from foot_pressure_series either way)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
-        self.declare_parameter("joint_states_rate", 0.0, ParameterDescriptor(
+        self.declare_parameter("joint_states_rate", DEFAULT_JOINT_STATES_RATE_HZ, ParameterDescriptor(
             description="Hz of simulated time for joint_states only; 0 = publish_rate (foot_pressure "
                         "keeps publish_rate)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=CONTROL_RATE_HZ, step=0.0)]))
@@ -305,7 +307,7 @@ class SimNode(Node):
                         "by default the worker's namespace ('' in the root namespace, 'sim1/' in /sim1), "
                         "so the robots of a pool are told apart on the one /tf",
             additional_constraints="empty, or a relative name ending in '/'", **ro))
-        self.declare_parameter("real_time_factor", 0.0, ParameterDescriptor(
+        self.declare_parameter("real_time_factor", DEFAULT_REAL_TIME_FACTOR, ParameterDescriptor(
             description="simulated seconds per wall second: 0 = as fast as possible, 1 = real time",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)]))
         self.declare_parameter("repetitions_default", RUNS_PER_EVALUATION, ParameterDescriptor(

@@ -21,8 +21,17 @@ STABILIZERS: tuple[str, ...] = ("none", "ankle")
 MAX_REPETITIONS = 1000
 #: Default scale of the simulation noise (1 = the trial runner's NoiseConfig; 0 = deterministic).
 DEFAULT_NOISE_SCALE = 1.0
+#: Default initial gait of a worker: the central pattern generator (``gait.cpg_gait``); else
+#: the path of a HOAP-2 CSV motion file.
+DEFAULT_INITIAL_GAIT = "cpg"
+#: Default base of a worker's own run-seed sequence (goals with use_seed = false).
+DEFAULT_SEED = 0
+#: Default real-time factor: 0 = simulate as fast as possible (1 = real time).
+DEFAULT_REAL_TIME_FACTOR = 0.0
 #: Default rate of the per-sample streams [Hz of simulated time]: enough for a live plot.
 DEFAULT_PUBLISH_RATE_HZ = 25.0
+#: Default rate of /joint_states alone [Hz of simulated time]: 0 = the publish_rate.
+DEFAULT_JOINT_STATES_RATE_HZ = 0.0
 #: Default rate of the poses on /tf [Hz of simulated time] (see the package README for the cost).
 DEFAULT_TF_RATE_HZ = 5.0
 #: Characters of a frame prefix (ROS names: letters, digits, _ and / as separators).
