@@ -123,8 +123,8 @@ from .sim_params import (CONTROL_RATE_HZ, DEFAULT_INITIAL_GAIT, DEFAULT_JOINT_ST
                          DEFAULT_NOISE_SCALE, DEFAULT_PUBLISH_RATE_HZ, DEFAULT_REAL_TIME_FACTOR, DEFAULT_SEED,
                          DEFAULT_TF_RATE_HZ,
                          MAX_REPETITIONS, frame_prefix_for, run_seed, stream_every, validate_parameter)
+from .goal_runs import execute_runs, seeds_for
 from .streams import StreamPublisher
-from .trajectories import stamp_to_s
 from .trial import scaled_noise  # noqa: F401  (part of this module's API; tested here)
 
 #: Cycles of the initial gait published on /robot_gait (the method's five-cycle sequences).
@@ -403,55 +403,27 @@ class SimNode(Node):
         pub.start_trial(goal.trial_id, stream_every(rate), stream_every(js_rate if js_rate > 0 else rate),
                         float(self._param("real_time_factor")), self._sim_clock,
                         every_tf=stream_every(float(self._param("tf_rate"))))
-        # s from a run's start to its first candidate sample (the runner's schedule does not
-        # depend on the noise); sample i of a run is at (i + 1) / control rate
-        candidate_offset = (self.runner.schedule(candidate)[2].start + 1) / CONTROL_RATE_HZ
-        outcomes = []
-        closed = False            # a series with last_in_trial has been published
-        error = ""
+
+        def emit(states, series) -> None:
+            self._await_series_matches()
+            if states is not None:
+                self._state_series_pub.publish(states)
+            self._series_pub.publish(series)
+
+        def feedback(k: int, out) -> None:
+            goal_handle.publish_feedback(ExecuteGait.Feedback(
+                repetition=k, repetitions=reps, fell=bool(out.fell),
+                lateral_swing=float(out.lateral_swing), forward_distance=float(out.forward_distance)))
+
         t0 = time.perf_counter()
-        try:
-            for k in range(reps):
-                if self._should_stop(goal_handle):
-                    break
-                if goal.use_seed:
-                    seed = (int(goal.seed) + k) % 2 ** 32
-                else:
-                    seed = run_seed(self._seed_base, self._seed_count)
-                    self._seed_count += 1
-                run_start = self._sim_clock
-                pub.start_run(k, run_start)
-                # The runner captures the streams' samples for the run's batch (capture: no
-                # Python call per sample) and calls back only while a stream has a subscriber
-                # or runs are paced, on the samples a stream can publish (sample_every); the
-                # fall check stays vectorised in blocks either way (the same outcome).
-                on_sample = pub.on_sample if pub.wants_samples else None
-                runs = self.runner.run(candidate, repetitions=1, seed=seed, on_sample=on_sample,
-                                       should_stop=lambda: self._should_stop(goal_handle),
-                                       sample_every=pub.sample_every, capture=pub.batching)
-                if not runs:                       # interrupted within the run: no outcome
-                    self._sim_clock = max(self._sim_clock, pub.run_clock())
-                    break
-                out = runs[0]
-                outcomes.append(out)
-                series = outcome_to_series(out, goal.trial_id, k, reps, last_in_trial=k == reps - 1,
-                                           run_start=run_start, candidate_offset=candidate_offset)
-                self._sim_clock = stamp_to_s(series.header.stamp)
-                states = pub.run_series(out)
-                self._await_series_matches()
-                if states is not None:
-                    self._state_series_pub.publish(states)
-                self._series_pub.publish(series)
-                closed = series.last_in_trial
-                goal_handle.publish_feedback(ExecuteGait.Feedback(
-                    repetition=k, repetitions=reps, fell=bool(out.fell),
-                    lateral_swing=float(out.lateral_swing), forward_distance=float(out.forward_distance)))
-        except Exception as exc:  # a simulator error must not take the worker down
-            if self._shutting_down():
-                pass                  # publishing failed because the context went away (Ctrl-C)
-            else:
-                error = f"{type(exc).__name__}: {exc}"
-                log.error(f"trial {goal.trial_id!r} failed: {error}")
+        done = execute_runs(self.runner, candidate, goal.trial_id, reps,
+                            seeds_for(goal.use_seed, goal.seed, self._next_own_seed), pub, self._sim_clock,
+                            should_stop=lambda: self._should_stop(goal_handle), emit=emit, feedback=feedback,
+                            shutting_down=self._shutting_down)
+        self._sim_clock = done.sim_clock
+        outcomes, closed, error = done.outcomes, done.closed, done.error
+        if error:
+            log.error(f"trial {goal.trial_id!r} failed: {error}")
         if self._shutting_down():
             # Ctrl-C / destroy_node: the middleware may be gone; close what can still be closed
             # and do not raise out of the executor thread
@@ -484,6 +456,12 @@ class SimNode(Node):
 
     def _shutting_down(self) -> bool:
         return self._stop.is_set() or not self.context.ok()
+
+    def _next_own_seed(self) -> int:
+        """The next seed of the node's own run-seed sequence (goals with use_seed = false)."""
+        seed = run_seed(self._seed_base, self._seed_count)
+        self._seed_count += 1
+        return seed
 
     @staticmethod
     def _result(result: ExecuteGait.Result, outcomes, message: str) -> ExecuteGait.Result:
