@@ -49,7 +49,8 @@ from stability_monitor_node.regularity import DEFAULT_THRESHOLD
 PROG = "ros2 run gait_optimizer_node graph"
 #: The layout of ``graph`` without --processes / --single-process (see the module doc).
 DEFAULT_SINGLE_PROCESS = False
-#: Simulator workers of the graph (and of ``experiment``): one per core of a 2-core machine.
+#: Simulator workers of the graph (and evaluation processes of ``experiment`` and ``margin``): one
+#: per core of the 2-core machines this was built on.
 DEFAULT_WORKERS = 2
 
 

@@ -35,6 +35,7 @@ import sys
 import numpy as np
 
 from gait_optimizer_node.goals import DEFAULT_REPETITIONS
+from gait_optimizer_node.graph import DEFAULT_WORKERS
 from gait_optimizer_node.similarity import GROUP_NAMES
 from gait_optimizer_node.verification import VERIFY_RUNS
 from gait_sim_node.method import SEQUENCE_CYCLES
@@ -190,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repetitions", type=int, default=DEFAULT_REPETITIONS, help="runs per stability evaluation (paper: 5)")
     p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="regularity threshold g")
     p.add_argument("--resolution", type=float, default=0.05, help="bisection resolution in alpha")
-    p.add_argument("--workers", type=int, default=2, help="processes")
+    p.add_argument("--workers", type=int, default=DEFAULT_WORKERS, help="evaluation processes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--reference", nargs="*", default=[], metavar="FILE",
                    help="human recordings (BVH/MVNX); default: the built-in normative human gait")
