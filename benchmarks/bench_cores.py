@@ -15,10 +15,14 @@ process, alone and with one neighbour process busy on the other core:
 - the same loop at 20 % duty (about what the graph's non-simulator processes use per evaluation).
 
 Each neighbour's figure is the ratio to the median of the "alone" rounds measured around it.
+Then the same evaluation pinned to each core in turn (``os.sched_setaffinity``, alternating):
+on a virtual machine the vCPUs need not run at one speed, and a benchmark that compares two
+processes compares the cores the scheduler put them on too.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -71,6 +75,18 @@ def main() -> None:
         alone += again
         print(f"beside {label}: {1e3 * statistics.median(beside):.0f} ms, x{statistics.median(beside) / ref:.2f} "
               f"the time alone around it ({1e3 * ref:.0f} ms)", flush=True)
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) > 1:
+        per_core: dict = {c: [] for c in cores}
+        for r in range(args.rounds):
+            for c in (cores if r % 2 == 0 else cores[::-1]):
+                os.sched_setaffinity(0, {c})
+                per_core[c].append(evaluation_s(runner, gait))
+        os.sched_setaffinity(0, set(cores))
+        first = cores[0]
+        print("pinned: " + ", ".join(
+            f"core {c} {1e3 * statistics.median(v):.0f} ms (x{statistics.median([a / b for a, b in zip(v, per_core[first])]):.2f} "
+            f"core {first}, median of rounds)" for c, v in per_core.items()), flush=True)
 
 
 if __name__ == "__main__":
