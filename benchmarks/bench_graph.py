@@ -4,7 +4,8 @@
     . ./env.sh && python benchmarks/bench_graph.py [--evaluations 12] [--repetitions 5] [--rounds 3]
 
 All variants judge the same candidates (the initial gait and small uniform steps toward the
-human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each:
+human reference, alpha = 0, 0.02, 0.04, ...), ``--repetitions`` runs each, with the same noise
+seeds (the offline evaluator's, ``offline_seeds``), so every path executes identical runs:
 
 1. offline-1:  LocalEvaluator, one process (TrialRunner + the monitor's verdict functions);
 2. offline-2:  LocalEvaluator on two worker processes;
@@ -38,9 +39,9 @@ import numpy as np
 
 def offline(problem, gait, alphas, repetitions, workers):
     from gait_optimizer_node.local_eval import LocalEvaluator
-    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=1) as ev:
+    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=SEED) as ev:
         ev([alphas[0]])  # warm up the pool (process start, model load)
-        ev.reset(1)
+        ev.reset(SEED)
         t = time.perf_counter()
         out = ev(alphas)
         return len(alphas) / (time.perf_counter() - t), out
@@ -63,12 +64,24 @@ def _warm_graph(optimizer, alphas, repetitions, workers, run_name):
     return gaits
 
 
+#: The offline evaluator's seed (``LocalEvaluator(seed=...)`` and ``reset``), whose seeds the
+#: graph's chunks take too, so both paths execute the same noisy runs.
+SEED = 1
+
+
+def offline_seeds(n: int, repetitions: int) -> list[int]:
+    """The run-0 noise seeds the offline evaluator draws for its first ``n`` evaluations after
+    ``reset(SEED)`` (``run.seed_of``): the ``seeds`` of the graph's ``evaluate_gaits``."""
+    from gait_optimizer_node.run import seed_of
+    return [seed_of(SEED, k, repetitions) for k in range(n)]
+
+
 def _evaluate(optimizer, alphas, repetitions, workers):
     """Warm up every worker, then time ``evaluate_gaits`` over ``alphas``: (evaluations/s, stable flags)."""
     gaits = _warm_graph(optimizer, alphas, repetitions, workers, f"bench_{workers}")
     t = time.perf_counter()
     out = optimizer.evaluate_gaits(gaits, [f"e{k}" for k in range(len(gaits))], repetitions,
-                                   [1000 + k for k in range(len(gaits))], _Handle())
+                                   offline_seeds(len(gaits), repetitions), _Handle())
     rate = len(gaits) / (time.perf_counter() - t)
     return rate, [e.stable for e in out]
 
@@ -86,7 +99,7 @@ def through_processes(alphas, repetitions, workers, rates=()):
         return _evaluate(g.optimizer, alphas, repetitions, workers)
 
 
-def _cpu_s(pid: int) -> float:
+def cpu_seconds(pid: int) -> float:
     """User + system CPU seconds used so far by process ``pid`` (Linux /proc; 0 once it is gone)."""
     try:
         with open(f"/proc/{pid}/stat") as f:
@@ -108,7 +121,7 @@ def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
     times = {"offline": [], "graph": []}
     idle_cpu, idle_wall = 0.0, 0.0
     busy: dict = {}                  # process label -> CPU s during the graph chunks
-    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=1) as ev, \
+    with LocalEvaluator(problem, gait, repetitions=repetitions, workers=workers, seed=SEED) as ev, \
             ProcessGraph(args) as g:
         opt = g.optimizer
         gaits = _warm_graph(opt, alphas, repetitions, workers, f"paired_{workers}")
@@ -118,17 +131,17 @@ def paired(problem, gait, alphas, repetitions, workers, rounds, rates=()):
         for r in range(rounds):
             for variant in (("offline", "graph") if r % 2 == 0 else ("graph", "offline")):
                 t = time.perf_counter()
-                per = [_cpu_s(pid) for pid in pids]
+                per = [cpu_seconds(pid) for pid in pids]
                 if variant == "offline":
-                    ev.reset(1)
+                    ev.reset(SEED)
                     ev(alphas)
                 else:
                     out = opt.evaluate_gaits(gaits, [f"r{r}e{k}" for k in range(len(gaits))], repetitions,
-                                             [1000 + k for k in range(len(gaits))], _Handle())
+                                             offline_seeds(len(gaits), repetitions), _Handle())
                     assert len(out) == len(gaits)
                 wall = time.perf_counter() - t
                 times[variant].append(wall)
-                used = [_cpu_s(pid) - before for pid, before in zip(pids, per)]
+                used = [cpu_seconds(pid) - before for pid, before in zip(pids, per)]
                 if variant == "offline":          # the graph's children only (offline-1 runs here)
                     idle_cpu += sum(used[:-1])
                     idle_wall += wall

@@ -31,14 +31,9 @@ import time
 
 import numpy as np
 
+from bench_graph import cpu_seconds, offline_seeds   # this folder: run as a script
+
 SETTINGS = ("off", "on", "on + reader")
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of process ``pid`` so far (Linux /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> None:
@@ -57,7 +52,6 @@ def main() -> None:
     from gait_interfaces.msg import RobotStateSeries
     from gait_optimizer_node.conversions import arrays_to_trajectory
     from gait_optimizer_node.experiment import load_problem
-    from gait_optimizer_node.run import seed_of
     from gait_sim_node.method import SEQUENCE_CYCLES
     from gait_sim_node.namespaces import STATE_SERIES_TOPIC
     from gait_sim_node.qos import SERIES_QOS
@@ -87,8 +81,10 @@ def main() -> None:
                                                     Parameter("tf_rate", value=rates[1]).to_parameter_msg()])
             assert all(r.successful for r in call(params.call_async(req)).results)
 
+        seeds = offline_seeds(len(gaits), 5)
+
         def evaluate(k: int, gait) -> None:
-            goal = ExecuteGait.Goal(trial_id=f"c{k}", gait=gait, repetitions=5, seed=seed_of(1, k, 5), use_seed=True)
+            goal = ExecuteGait.Goal(trial_id=f"c{k}", gait=gait, repetitions=5, seed=seeds[k], use_seed=True)
             handle = call(client.send_goal_async(goal))
             assert handle.accepted
             call(handle.get_result_async())
@@ -107,10 +103,10 @@ def main() -> None:
                     while node.count_publishers(STATE_SERIES_TOPIC) and reader.get_publisher_count() < 1 \
                             and time.monotonic() < deadline:
                         rclpy.spin_once(node, timeout_sec=0.05)
-                before = _cpu_s(sim.pid)
+                before = cpu_seconds(sim.pid)
                 for k, gait in enumerate(gaits):
                     evaluate(k, gait)
-                cpu[setting].append(1e3 * (_cpu_s(sim.pid) - before) / len(gaits))
+                cpu[setting].append(1e3 * (cpu_seconds(sim.pid) - before) / len(gaits))
                 if reader is not None:
                     node.destroy_subscription(reader)
             print(f"  round {r + 1}/{args.rounds}: " + ", ".join(f"{s} {cpu[s][-1]:.0f}" for s in SETTINGS)
